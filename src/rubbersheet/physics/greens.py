@@ -124,14 +124,16 @@ def _dlog_q(x, q, n):
     """log|Q(x)| and Q'(x)/Q(x) for complex x."""
     prod = 1.0 + 0.0j
     d = 0.0j
+    inv = 1.0 / x
     q2 = q * q
     q2n = 1.0
     for _ in range(n):
         q2n *= q2
         a = 1.0 - q2n * x
-        b = 1.0 - q2n / x
-        prod *= a * b
-        d += -q2n / a + q2n / (x * x * b)
+        b = 1.0 - q2n * inv
+        ab = a * b
+        prod *= ab
+        d += q2n * (inv * inv * a - b) / ab  # -q2n/a + q2n/(x^2 b), one division
     return math.log(abs(prod)), d
 
 

@@ -153,7 +153,7 @@ class Membrane:
     def _check_radii(self, name, r):
         bad = ~(np.isfinite(r) & (r <= self.radius))
         if np.any(bad):
-            value = r[bad].flat[0] if r.ndim else float(r)
+            value = float(r[bad].flat[0]) if r.ndim else float(r)
             raise ValueError(f"{name} = {value!r} is not allowed: points must lie within the "
                              f"frame, r <= {self.radius} m")
 

@@ -1,0 +1,125 @@
+"""The ``rubbersheet`` command line. Thin: parse, call the library, write files.
+
+Bad input ends with one line on stderr naming what is wrong and exit code 2.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Self-propelled vehicles on elastic membranes, and their spacetime.")
+err = Console(stderr=True)
+out = Console(width=None if sys.stdout.isatty() else 160)
+
+
+CITATION = """\
+S. Li, Y. Ozkan Aydin, ..., P. Laguna, D. I. Goldman,
+"Field-mediated locomotor dynamics on highly deformable surfaces"
+(the model, its membrane and its spacetime mapping, as implemented by rubbersheet)."""
+
+
+@app.callback()
+def main_callback(
+    version: bool = typer.Option(False, "--version", help="print the version and exit"),
+):
+    """Self-propelled vehicles on elastic membranes, and their spacetime."""
+    if version:
+        from . import __version__
+
+        out.print(f"rubbersheet {__version__}")
+        raise typer.Exit()
+
+
+@app.command()
+def cite():
+    """Print the paper behind rubbersheet's models."""
+    out.print(CITATION, highlight=False)
+
+
+class InputError(ValueError):
+    """Bad input from the user: reported in one line, exit code 2."""
+
+
+def reports_bad_input(command):
+    """Turn ValueError (the library's bad-input signal) into exit code 2."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except ValueError as exc:
+            err.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            raise typer.Exit(2) from None
+
+    return wrapper
+
+
+def parse_vehicle(text: str) -> tuple[float, float, float, float]:
+    """``x,y,mass,radius`` in m, m, kg, m."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise ValueError(f"--vehicle = {text!r} is not allowed: give x,y,mass,radius in m,m,kg,m "
+                         "(for example 0.6,0,0.165,0.05)")
+    return values
+
+
+@app.command()
+@reports_bad_input
+def membrane(
+    preset: str = typer.Option("paper-D13.9", help="membrane preset (paper-D5.3, paper-D9.6, "
+                               "paper-D13.9, paper-D17, paper-flat)"),
+    vehicle: list[str] = typer.Option([], "--vehicle", "-v",
+                                      help="a vehicle x,y,mass,radius (m,m,kg,m); repeat for more"),
+    radius: Optional[float] = typer.Option(None, help="override: frame radius R (m)"),
+    lam: Optional[float] = typer.Option(None, help="override: membrane constant lambda (m)"),
+    areal_density: Optional[float] = typer.Option(None, help="override: sigma (kg/m^2)"),
+    cap_radius: Optional[float] = typer.Option(None, help="override: cap radius R0 (m)"),
+    depression: Optional[float] = typer.Option(None, help="override: cap depth D (m)"),
+    output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
+):
+    """Draw the sheet and print each vehicle's height and slope."""
+    from . import plot
+    from .io.files import save_figure
+    from .physics import Membrane
+
+    overrides = {k: v for k, v in dict(radius=radius, lam=lam, areal_density=areal_density,
+                                       cap_radius=cap_radius, depression=depression).items()
+                 if v is not None}
+    sheet = Membrane.preset(preset, **overrides)
+    vehicles = [parse_vehicle(v) for v in vehicle]
+    positions = [(x, y) for x, y, _, _ in vehicles]
+    masses = [m for _, _, m, _ in vehicles]
+    radii = [a for _, _, _, a in vehicles]
+    table = Table(title=f"{preset}: R = {sheet.radius} m, lambda = {sheet.lam} m, "
+                        f"R0 = {sheet.cap_radius} m, D = {sheet.depression} m")
+    for column in ("vehicle", "x (m)", "y (m)", "mass (kg)", "radius (m)", "z (m)",
+                   "dz/dx", "dz/dy", "tilt (deg)"):
+        table.add_column(column, justify="right")
+    if vehicles:
+        z = sheet.vehicle_heights(positions, masses, radii)
+        grad = sheet.vehicle_height_gradients(positions, masses, radii)
+        for k, ((x, y, m, a), zk, g) in enumerate(zip(vehicles, z, grad)):
+            tilt = math.degrees(math.atan(math.hypot(*g)))
+            table.add_row(str(k), f"{x:.4f}", f"{y:.4f}", f"{m:.4f}", f"{a:.4f}", f"{zk:.6f}",
+                          f"{g[0]:.6f}", f"{g[1]:.6f}", f"{tilt:.3f}")
+    figure = plot.membrane_figure(sheet, positions, masses, radii)
+    path = save_figure(figure, output / "membrane.png", dpi=130)
+    out.print(table)
+    out.print(f"figure: {path}")
+
+
+def main():  # pragma: no cover - console entry point
+    sys.exit(app())

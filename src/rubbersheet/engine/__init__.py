@@ -1,0 +1,1 @@
+"""Compiled engine: adaptive ODE integration (see :mod:`rubbersheet.engine.dopri`)."""

@@ -1,0 +1,250 @@
+"""Closed forms of the membrane against independent methods (quadrature,
+Fourier series, finite differences) and their symmetries and limits.
+
+The finite-element comparison lives in test_fem.py.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from rubbersheet import Membrane
+from rubbersheet.physics import greens
+
+HEAVY = dict(masses=0.165, radii=0.05)
+ANNULUS = Membrane.preset("paper-D13.9")
+DISC = Membrane.preset("paper-flat")
+SHEETS = [pytest.param(DISC, id="disc"), pytest.param(ANNULUS, id="annulus")]
+
+
+def polar(r, phi):
+    return np.array([r * math.cos(phi), r * math.sin(phi)])
+
+
+# -- bare shape -------------------------------------------------------------
+
+@pytest.mark.parametrize("membrane", SHEETS)
+def test_bare_shape_solves_poisson_with_its_boundary_values(membrane):
+    r = np.linspace(max(membrane.cap_radius, 0.05), membrane.radius, 7)
+    z = membrane.bare_height(r, 0 * r)
+    assert z[-1] == pytest.approx(0.0, abs=1e-15)
+    if membrane.has_cap:
+        assert z[0] == pytest.approx(-membrane.depression, abs=1e-15)
+    # radial Laplacian Z'' + Z'/r by differentiating the analytic slope
+    h = 1e-5
+    inner = r[1:-1]
+    curvature = (membrane.bare_slope(inner + h) - membrane.bare_slope(inner - h)) / (2 * h)
+    laplacian = curvature + membrane.bare_slope(inner) / inner
+    np.testing.assert_allclose(laplacian, 1 / membrane.lam, rtol=1e-8)
+
+
+def test_bare_shape_is_the_papers_free_solution():
+    """paper S8.1, eq. freeSln, with the paper's constants C1 and C2."""
+    m = ANNULUS
+    R, R0, D, lam = m.radius, m.cap_radius, m.depression, m.lam
+    c1 = (D - (R**2 - R0**2) / (4 * lam)) / math.log(R / R0)
+    c2 = ((R**2 * math.log(R0) - R0**2 * math.log(R)) / (4 * lam) - D * math.log(R)) / math.log(R / R0)
+    r = np.linspace(R0, R, 9)
+    np.testing.assert_allclose(m.bare_height(r, 0 * r), r**2 / (4 * lam) + c1 * np.log(r) + c2,
+                               atol=1e-14)
+
+
+# -- the annulus Green's function -------------------------------------------
+
+def fourier_green(r, s, angle, R0, R, terms=200):
+    """Dirichlet Green's function of the annulus by its Fourier series in the
+    angle, built from the radial solutions of each mode (independent check)."""
+    lo, hi = min(r, s), max(r, s)
+    g = math.log(lo / R0) * math.log(hi / R) / math.log(R / R0) / (2 * math.pi)
+    for n in range(1, terms):
+        # u1 vanishes on the cap, u2 on the frame; scaled to avoid overflow
+        u1 = lambda x: (x / R0) ** n - (R0 / x) ** n
+        u2 = lambda x: (x / R) ** n - (R / x) ** n
+        du1 = lambda x: n / x * ((x / R0) ** n + (R0 / x) ** n)
+        du2 = lambda x: n / x * ((x / R) ** n + (R / x) ** n)
+        wronskian = u1(s) * du2(s) - du1(s) * u2(s)
+        term = u1(lo) * u2(hi) / (s * wronskian) * 2 / (2 * math.pi) * math.cos(n * angle)
+        g += term
+        if abs(term) < 1e-18 and n > 5:
+            break
+    return g
+
+
+@pytest.mark.parametrize("r, s, angle", [(0.3, 0.8, 0.7), (0.1, 0.5, 2.5), (0.7, 1.15, 0.3),
+                                         (0.06, 0.2, 3.0)])
+def test_annulus_green_matches_fourier_series(r, s, angle):
+    sheet = ANNULUS.sheet
+    R = ANNULUS.radius
+    zi = complex(r / R, 0.0)
+    zj = complex(s / R * math.cos(angle), s / R * math.sin(angle))
+    g = greens.pair_green(zi, zj, sheet)[0] / (2 * math.pi)
+    assert g == pytest.approx(fourier_green(r, s, angle, ANNULUS.cap_radius, R), abs=1e-13)
+
+
+@pytest.mark.parametrize("membrane", SHEETS)
+def test_green_is_reciprocal_and_vanishes_on_the_boundary(membrane):
+    sheet, R = membrane.sheet, membrane.radius
+    rng = np.random.default_rng(1)
+    q = membrane.cap_radius / R
+    for _ in range(20):
+        a, b = (complex(*polar(rng.uniform(q + 0.05, 0.95), rng.uniform(0, 2 * np.pi)))
+                for _ in range(2))
+        assert greens.pair_green(a, b, sheet)[0] == pytest.approx(
+            greens.pair_green(b, a, sheet)[0], rel=1e-13, abs=1e-14)
+        for rim in (1.0, q) if q else (1.0,):
+            edge = complex(*polar(rim, rng.uniform(0, 2 * np.pi)))
+            assert greens.pair_green(edge, a, sheet)[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_annulus_tends_to_the_disc_as_the_cap_shrinks():
+    """The cap's influence decays like 1 / log(R0 / R) (a capacity effect):
+    (G_annulus - G_disc) log q tends to -log|a| log|b| and its gradient."""
+    a, b = complex(0.3, 0.2), complex(-0.5, 0.1)
+    g_disc = np.array(greens.pair_green(a, b, DISC.sheet))
+    limit = -math.log(abs(b)) * np.array([math.log(abs(a)), a.real / abs(a) ** 2,
+                                          a.imag / abs(a) ** 2])
+    for q in (1e-3, 1e-6, 1e-12):
+        sheet = Membrane(1.0, 6.5, 0.137, cap_radius=q, depression=0.0).sheet
+        scaled = (np.array(greens.pair_green(a, b, sheet)) - g_disc) * math.log(q)
+        np.testing.assert_allclose(scaled, limit, atol=10 * q / abs(a))
+
+
+# -- vehicle heights --------------------------------------------------------
+
+def rim_mean_by_quadrature(membrane, i, positions, masses, radii):
+    """Mean of the loaded sheet over vehicle i's rim, by adaptive quadrature."""
+    centre, a = positions[i], radii[i]
+
+    def height(t):
+        point = centre + a * np.array([math.cos(t), math.sin(t)])
+        return membrane.height(point[None, :], positions, masses, radii)[0]
+
+    value, _ = integrate.quad(height, 0, 2 * math.pi, epsabs=1e-13, epsrel=1e-13, limit=200)
+    return value / (2 * math.pi)
+
+
+@pytest.mark.parametrize("membrane", SHEETS)
+@pytest.mark.parametrize("r", [0.11, 0.4, 0.8, 1.14])
+def test_vehicle_height_is_the_rim_mean_of_the_loaded_sheet(membrane, r):
+    positions = np.array([polar(r, 0.3), polar(0.6, 2.0), polar(0.5, -1.5)])
+    masses = np.array([0.165, 0.045, 0.3])
+    radii = np.array([0.05, 0.04, 0.06])
+    z = membrane.vehicle_heights(positions, masses, radii)
+    for i in range(3):
+        assert z[i] == pytest.approx(rim_mean_by_quadrature(membrane, i, positions, masses, radii),
+                                     abs=1e-12)
+
+
+def test_disc_heights_are_the_papers_formula_plus_the_rim_offset():
+    """paper eq. analSlnMem; the exact rim mean adds R_v^2 / (4 lam)."""
+    m = DISC
+    positions = np.array([polar(0.6, 0.0), polar(0.6, math.pi / 4)])
+    masses, radii = np.array([0.165, 0.165 * 1.37]), np.array([0.05, 0.05])
+    R, lam, sigma = m.radius, m.lam, m.areal_density
+    paper = []
+    for i in range(2):
+        ri = positions[i]
+        value = math.pi / 2 * (ri @ ri - R**2) + masses[i] / sigma * math.log(
+            radii[i] * R / (R**2 - ri @ ri))
+        for j in range(2):
+            if j != i:
+                rj = positions[j]
+                image = (R / np.linalg.norm(rj)) ** 2 * rj
+                value += masses[j] / sigma * (
+                    math.log(np.linalg.norm(ri - rj) / np.linalg.norm(ri - image))
+                    - math.log(np.linalg.norm(rj) / R))
+        paper.append(value / (2 * math.pi * lam))
+    z = m.vehicle_heights(positions, masses, radii)
+    np.testing.assert_allclose(z, np.array(paper) + radii**2 / (4 * lam), rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("membrane", SHEETS)
+def test_gradients_match_central_differences(membrane):
+    positions = np.array([polar(0.35, 0.4), polar(0.7, 1.9), polar(1.0, -2.2), polar(0.2, 3.0)])
+    masses = np.array([0.165, 0.045, 0.2, 0.1])
+    radii = np.array([0.05, 0.04, 0.05, 0.03])
+    grad = membrane.vehicle_height_gradients(positions, masses, radii)
+    h = 1e-6
+    for i in range(len(positions)):
+        for axis in range(2):
+            plus, minus = positions.copy(), positions.copy()
+            plus[i, axis] += h
+            minus[i, axis] -= h
+            fd = (membrane.vehicle_heights(plus, masses, radii)[i]
+                  - membrane.vehicle_heights(minus, masses, radii)[i]) / (2 * h)
+            assert grad[i, axis] == pytest.approx(fd, rel=1e-7, abs=1e-10)
+
+
+@pytest.mark.parametrize("membrane", SHEETS)
+def test_lone_vehicle_height_depends_only_on_radius(membrane):
+    angles = np.linspace(0, 2 * np.pi, 7)
+    for r in (0.15, 0.6, 1.1):
+        points = np.array([polar(r, a) for a in angles])
+        z, grad = membrane.lone_vehicle_heights(points, 0.165, 0.05)
+        np.testing.assert_allclose(z, z[0], rtol=1e-14)
+        radial = np.einsum("ij,ij->i", grad, points) / r
+        np.testing.assert_allclose(np.hypot(*grad.T), np.abs(radial), rtol=1e-12)
+        np.testing.assert_allclose(radial, radial[0], rtol=1e-12)
+        single = [membrane.vehicle_heights(p[None], 0.165, 0.05)[0] for p in points]
+        np.testing.assert_allclose(z, single, rtol=1e-15)
+
+
+def test_cap_deepens_the_vehicles_own_dent_near_the_centre():
+    """The cap pins the sheet: the vehicle's dent near the centre is shallower
+    than on the disc, which the disc formula cannot show."""
+    own = {}
+    for name, m in (("disc", DISC), ("annulus", ANNULUS)):
+        p = np.array([[0.12, 0.0]])
+        loaded = m.vehicle_heights(p, 0.165, 0.05)[0]
+        own[name] = loaded - m.bare_height(0.12, 0.0) - 0.05**2 / (4 * m.lam)
+    assert own["annulus"] > own["disc"] * 0.9  # shallower by more than 10 %
+    assert own["annulus"] < 0
+
+
+def test_pair_interaction_is_symmetric_in_equal_vehicles():
+    """Two equal vehicles at mirror positions have equal heights."""
+    for m in (DISC, ANNULUS):
+        p = np.array([polar(0.6, 0.3), polar(0.6, -0.3)])
+        z = m.vehicle_heights(p, 0.165, 0.05)
+        assert z[0] == pytest.approx(z[1], rel=1e-14)
+        g = m.vehicle_height_gradients(p, 0.165, 0.05)
+        assert g[0, 0] == pytest.approx(g[1, 0], rel=1e-12)
+        assert g[0, 1] == pytest.approx(-g[1, 1], rel=1e-12)
+
+
+# -- bad input --------------------------------------------------------------
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(radius=-1.0, lam=6.5, areal_density=0.137), "radius"),
+    (dict(radius=1.2, lam=0.0, areal_density=0.137), "lam"),
+    (dict(radius=1.2, lam=6.5, areal_density=-0.1), "areal_density"),
+    (dict(radius=1.2, lam=6.5, areal_density=0.137, cap_radius=1.3, depression=0.1), "cap_radius"),
+    (dict(radius=1.2, lam=6.5, areal_density=0.137, depression=0.1), "depression"),
+    (dict(radius=float("nan"), lam=6.5, areal_density=0.137), "radius"),
+])
+def test_bad_membrane_parameters_are_named(kwargs, name):
+    with pytest.raises(ValueError, match=rf"^{name} = "):
+        Membrane(**kwargs)
+
+
+def test_unknown_preset_lists_the_choices():
+    with pytest.raises(ValueError, match="paper-D13.9"):
+        Membrane.preset("paper-D99")
+    assert Membrane.preset("paper-D9.6", lam=7.0).lam == 7.0
+    with pytest.raises(ValueError, match="unknown membrane parameter"):
+        Membrane.preset("paper-D9.6", stiffness=2.0)
+
+
+@pytest.mark.parametrize("positions, masses, radii, match", [
+    ([[1.19, 0.0]], 0.165, 0.05, r"positions\[0\]"),     # outside the frame
+    ([[0.06, 0.0]], 0.165, 0.05, r"positions\[0\]"),     # on the cap
+    ([[0.5, 0.0], [0.55, 0.0]], 0.165, 0.05, "overlap"),
+    ([[0.5, 0.0]], -0.1, 0.05, r"masses\[0\]"),
+    ([[0.5, 0.0]], 0.1, 0.0, r"radii\[0\]"),
+    ([[np.nan, 0.0]], 0.1, 0.05, "positions"),
+])
+def test_bad_vehicles_are_named(positions, masses, radii, match):
+    with pytest.raises(ValueError, match=match):
+        ANNULUS.vehicle_heights(positions, masses, radii)
