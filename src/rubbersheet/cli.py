@@ -121,5 +121,51 @@ def membrane(
     out.print(f"figure: {path}")
 
 
+def _simulate(scenario, output: Path, stem: str, as_json: bool):
+    import json
+
+    from . import plot
+    from .io.files import save_figure
+    from .io.trajectory import write_netcdf
+    from .runner import describe, run_scenario
+
+    with err.status("compiling and integrating (the first run in a process compiles for a few seconds)"):
+        run, ds, summary = run_scenario(scenario)
+    nc = write_netcdf(ds, output / f"{stem}.nc")
+    png = save_figure(plot.paths_figure(scenario.membrane, ds, stem), output / f"{stem}.png", dpi=120)
+    summary["output"] = str(nc)
+    if as_json:
+        print(json.dumps(summary))
+    else:
+        out.print(describe(summary), highlight=False)
+        out.print(f"trajectory: {nc}\nfigure: {png}", highlight=False)
+    return summary
+
+
+@app.command()
+@reports_bad_input
+def simulate(
+    scenario: Path = typer.Argument(..., help="scenario file (TOML)"),
+    output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
+    as_json: bool = typer.Option(False, "--json", help="print the JSON summary on stdout, nothing else"),
+):
+    """Simulate a scenario: writes the trajectory (NetCDF) and a figure of the paths."""
+    from .io.scenario import load
+
+    _simulate(load(scenario), output, scenario.stem, as_json)
+
+
+@app.command()
+@reports_bad_input
+def demo(
+    output: Path = typer.Option(Path("rubbersheet-out") / "demo", "-o", "--output", help="output directory"),
+    as_json: bool = typer.Option(False, "--json", help="print the JSON summary on stdout, nothing else"),
+):
+    """Run the embedded demo: the heavy car on the D = 13.9 cm sheet for 120 s."""
+    from .io.scenario import DEMO, parse
+
+    _simulate(parse(DEMO, "<demo>"), output, "demo", as_json)
+
+
 def main():  # pragma: no cover - console entry point
     sys.exit(app())

@@ -51,3 +51,28 @@ def membrane_figure(membrane, positions=(), masses=(), radii=(), resolution=181)
     side.legend(fontsize=8)
     side.grid(alpha=0.3)
     return fig
+
+
+def paths_figure(membrane, ds, title=""):
+    """Vehicle paths over the bare sheet (top view) and r(t) of each vehicle."""
+    R = membrane.radius
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    grid = np.linspace(-R, R, 161)
+    gx, gy = np.meshgrid(grid, grid)
+    r = np.hypot(gx, gy)
+    z = np.where(r <= R, membrane.bare_height(np.minimum(r, R), 0 * r), np.nan)
+    top.contourf(gx, gy, 100 * z, levels=20, cmap="Greys_r", alpha=0.6)
+    top.add_patch(plt.Circle((0, 0), R, fill=False, color="black", lw=1))
+    if membrane.has_cap:
+        top.add_patch(plt.Circle((0, 0), membrane.cap_radius, color="black"))
+    for name in ds.vehicle.values:
+        v = ds.sel(vehicle=name)
+        line, = top.plot(v.x, v.y, lw=0.8, label=str(name))
+        top.plot(v.x[0], v.y[0], "o", color=line.get_color(), ms=4)
+        side.plot(ds.time, np.hypot(v.x, v.y), lw=0.8, color=line.get_color(), label=str(name))
+    top.set_aspect("equal")
+    top.set(xlim=(-R, R), ylim=(-R, R), xlabel="x (m)", ylabel="y (m)", title=title or "paths")
+    side.set(xlabel="time (s)", ylabel="r (m)", title="distance from the centre")
+    side.grid(alpha=0.3)
+    side.legend(fontsize=8)
+    return fig

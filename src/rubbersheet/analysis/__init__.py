@@ -1,0 +1,1 @@
+"""Analysis layer: measures from any trajectory, simulated or recorded."""

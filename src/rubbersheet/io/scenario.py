@@ -1,0 +1,239 @@
+"""Scenario files (TOML): the membrane, the vehicles and the run.
+
+Angles are in degrees in the file, radians everywhere after :func:`load`.
+Every error names the file, the key, the value and what is allowed.
+See docs/scenario.md for the schema.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+from ..physics import speed as speed_laws
+from ..physics.membrane import PRESETS as MEMBRANE_PRESETS, Membrane
+from ..physics.vehicle import VEHICLE_PRESETS, Vehicle
+
+DEMO = """\
+# rubbersheet demo: the heavy car orbiting the D = 13.9 cm depression
+[membrane]
+preset = "paper-D13.9"
+
+[[vehicle]]
+name = "heavy"
+preset = "paper-heavy"
+speed = 0.2
+r0 = 0.6
+phi0 = 0.0
+heading0 = 90.0
+
+[run]
+duration = 120.0
+sample_rate = 120.0
+rtol = 1e-9
+coupled = true
+stop_on = ["cap", "frame", "contact"]
+"""
+
+
+class ScenarioError(ValueError):
+    """A scenario value that is not allowed."""
+
+
+def _positive(v):
+    return v > 0
+
+
+def _nonneg(v):
+    return v >= 0
+
+
+def _any(v):
+    return True
+
+
+NUMBER = (int, float)
+# key: (types, check, what is allowed)
+MEMBRANE_KEYS = {
+    "preset": (str, lambda v: v in MEMBRANE_PRESETS, f"one of {list(MEMBRANE_PRESETS)}"),
+    "radius": (NUMBER, _positive, "a number > 0 (m)"),
+    "lam": (NUMBER, _positive, "a number > 0 (m)"),
+    "areal_density": (NUMBER, _positive, "a number > 0 (kg/m^2)"),
+    "cap_radius": (NUMBER, _nonneg, "a number >= 0 (m)"),
+    "depression": (NUMBER, _nonneg, "a number >= 0 (m)"),
+}
+VEHICLE_KEYS = {
+    "name": (str, lambda v: v != "", "a non-empty string"),
+    "preset": (str, lambda v: v in VEHICLE_PRESETS, f"one of {list(VEHICLE_PRESETS)}"),
+    "mass": (NUMBER, _positive, "a number > 0 (kg)"),
+    "radius": (NUMBER, _positive, "a number > 0 (m)"),
+    "com_offset": (NUMBER, _nonneg, "a number >= 0 (m)"),
+    "lateral_offset": (NUMBER, _any, "a number (m)"),
+    "speed": (NUMBER, _positive, "a number > 0 (m/s)"),
+    "r0": (NUMBER, _nonneg, "a number >= 0 (m)"),
+    "phi0": (NUMBER, _any, "a number (degrees)"),
+    "heading0": (NUMBER, _any, "a number (degrees from the outward radial direction)"),
+    "C": (NUMBER, lambda v: 0 <= v <= 1, "a number in [0, 1]"),
+    "epsilon": (NUMBER, lambda v: abs(v) < 1, "a number in (-1, 1)"),
+    "controller": (dict, _any, "a table"),
+}
+CONTROLLER_KEYS = {
+    "kind": (str, lambda v: v in ("tilt", "constant"), "'tilt' or 'constant'"),
+    "gain": (NUMBER, lambda v: 0 <= v <= 100, "a number in [0, 100]"),
+    "v0": (NUMBER, _positive, "a number > 0 (m/s)"),
+    "gamma0": (NUMBER, lambda v: 0 < v < 90, "a number in (0, 90) (degrees)"),
+}
+RUN_KEYS = {
+    "duration": (NUMBER, _positive, "a number > 0 (s)"),
+    "sample_rate": (NUMBER, _positive, "a number > 0 (Hz)"),
+    "rtol": (NUMBER, lambda v: 1e-14 <= v < 1, "a number in [1e-14, 1)"),
+    "coupled": (bool, _any, "true or false"),
+    "stop_on": (list, lambda v: all(s in ("cap", "frame", "contact") for s in v),
+                "a list of 'cap', 'frame', 'contact'"),
+}
+RUN_DEFAULTS = dict(sample_rate=120.0, rtol=1e-9, coupled=True, stop_on=["cap", "frame", "contact"])
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleSetup:
+    """One vehicle of a scenario: mechanics, speed law, start (SI, radians)."""
+
+    name: str
+    vehicle: Vehicle
+    speed: speed_laws.SpeedLaw
+    r0: float
+    phi0: float
+    heading0: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    membrane: Membrane
+    vehicles: tuple[VehicleSetup, ...]
+    duration: float
+    sample_rate: float
+    rtol: float
+    coupled: bool
+    stop_on: tuple[str, ...]
+    text: str = ""
+    source: str = "<scenario>"
+
+
+def _checked(table: dict, keys: dict, where: str, source: str) -> dict:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{source}: {where} = {table!r} is not allowed: must be a table")
+    for key, value in table.items():
+        if key not in keys:
+            raise ScenarioError(f"{source}: unknown key {where}.{key} (= {value!r}): allowed keys are "
+                                f"{', '.join(keys)}")
+        types, check, allowed = keys[key]
+        bad_type = not isinstance(value, types) or (types is NUMBER and isinstance(value, bool))
+        if bad_type or (isinstance(value, float) and not math.isfinite(value)) or not check(value):
+            raise ScenarioError(f"{source}: {where}.{key} = {value!r} is not allowed: must be {allowed}")
+    return table
+
+
+def _required(table: dict, key: str, where: str, source: str):
+    if key not in table:
+        raise ScenarioError(f"{source}: {where}.{key} is missing: it is required")
+    return table[key]
+
+
+def _membrane(table: dict, source: str) -> Membrane:
+    table = dict(_checked(table, MEMBRANE_KEYS, "membrane", source))
+    try:
+        if "preset" in table:
+            return Membrane.preset(table.pop("preset"), **table)
+        for key in ("radius", "lam", "areal_density"):
+            _required(table, key, "membrane", source)
+        return Membrane(**table)
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: membrane: {exc}") from None
+
+
+def _speed_law(table: dict, where: str, source: str) -> speed_laws.SpeedLaw:
+    v = _required(table, "speed", where, source)
+    ctrl = _checked(table.get("controller", {}), CONTROLLER_KEYS, f"{where}.controller", source)
+    if ctrl.get("kind", "constant" if not ctrl else "tilt") == "constant":
+        return speed_laws.constant(ctrl.get("v0", v))
+    return speed_laws.tilt_controller(ctrl.get("v0", v), _required(ctrl, "gain", f"{where}.controller", source),
+                                      math.radians(_required(ctrl, "gamma0", f"{where}.controller", source)))
+
+
+def _vehicle(table: dict, k: int, source: str) -> VehicleSetup:
+    where = f"vehicle.{k}"
+    table = _checked(table, VEHICLE_KEYS, where, source)
+    mech = {key: table[key] for key in ("mass", "radius", "com_offset", "lateral_offset", "C", "epsilon")
+            if key in table}
+    if "preset" in table:
+        vehicle = Vehicle.preset(table["preset"], **mech)
+    else:
+        for key in ("mass", "radius"):
+            _required(table, key, where, source)
+        vehicle = Vehicle(**mech)
+    return VehicleSetup(name=table.get("name", f"vehicle{k}"), vehicle=vehicle,
+                        speed=_speed_law(table, where, source), r0=float(_required(table, "r0", where, source)),
+                        phi0=math.radians(table.get("phi0", 0.0)),
+                        heading0=math.radians(table.get("heading0", 90.0)))
+
+
+def parse(text: str, source: str = "<scenario>") -> Scenario:
+    """A validated :class:`Scenario` from TOML text."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    for key in doc:
+        if key not in ("membrane", "vehicle", "run"):
+            raise ScenarioError(f"{source}: unknown key {key} (= {doc[key]!r}): allowed tables are "
+                                "membrane, vehicle, run")
+    membrane = _membrane(_required(doc, "membrane", "scenario", source), source)
+    tables = _required(doc, "vehicle", "scenario", source)
+    if not isinstance(tables, list) or not tables:
+        raise ScenarioError(f"{source}: vehicle = {tables!r} is not allowed: give one or more [[vehicle]] tables")
+    vehicles = tuple(_vehicle(t, k, source) for k, t in enumerate(tables))
+    names = [v.name for v in vehicles]
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"{source}: vehicle names {names} are not allowed: names must be unique")
+    run = {**RUN_DEFAULTS, **_checked(doc.get("run", {}), RUN_KEYS, "run", source)}
+    scenario = Scenario(membrane, vehicles, float(_required(run, "duration", "run", source)),
+                        float(run["sample_rate"]), float(run["rtol"]), bool(run["coupled"]),
+                        tuple(run["stop_on"]), text, source)
+    check_start(scenario)
+    return scenario
+
+
+def load(path) -> Scenario:
+    """Read and validate a scenario file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario: {exc.strerror}") from None
+    return parse(text, str(path))
+
+
+def start_positions(scenario: Scenario) -> list[tuple[float, float]]:
+    return [(v.r0 * math.cos(v.phi0), v.r0 * math.sin(v.phi0)) for v in scenario.vehicles]
+
+
+def check_start(scenario: Scenario) -> None:
+    """Each start on the sheet and off the cap; coupled vehicles must not overlap."""
+    positions = start_positions(scenario)
+    for k, (setup, p) in enumerate(zip(scenario.vehicles, positions)):
+        try:
+            scenario.membrane.check_vehicles([p], setup.vehicle.mass, setup.vehicle.radius)
+        except ValueError as exc:
+            raise ScenarioError(f"{scenario.source}: vehicle.{k}.r0 = {setup.r0!r} is not allowed: "
+                                f"{str(exc).split(': ', 1)[-1].split('is not allowed: ')[-1]}") from None
+    if scenario.coupled and len(positions) > 1:
+        try:
+            scenario.membrane.check_vehicles(positions, [v.vehicle.mass for v in scenario.vehicles],
+                                             [v.vehicle.radius for v in scenario.vehicles])
+        except ValueError as exc:
+            raise ScenarioError(f"{scenario.source}: vehicle starts: {exc}") from None
+

@@ -1,0 +1,79 @@
+"""Speed laws: how fast a vehicle drives, given the time and its tilt.
+
+A speed law is a small object with a compiled ``kernel(t, tilt, p) -> v``
+(numba ``@njit``; ``t`` in s, ``tilt`` in rad, ``v`` in m/s) and the parameter
+values ``p`` it reads (a tuple of up to ``SPEED_PARAMS`` floats). Pass your own:
+
+>>> import numba
+>>> @numba.njit
+... def slow_start(t, tilt, p):
+...     return p[0] * min(1.0, t / p[1])
+>>> law = SpeedLaw(slow_start, (0.2, 5.0))   # 0.2 m/s reached after 5 s
+
+The engine clips every speed to at least ``MIN_SPEED_FRACTION`` of the law's
+nominal speed ``p[0]``: the motors do not reverse, and the turning rate
+``C g |grad z| / v`` has no limit as ``v -> 0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import numba as nb
+
+from .membrane import _finite, _require
+
+SPEED_PARAMS = 4
+MIN_SPEED_FRACTION = 0.05
+
+
+@nb.njit(cache=True)
+def constant_speed(t, tilt, p):
+    """v = p[0]."""
+    return p[0]
+
+
+@nb.njit(cache=True)
+def tilt_controlled_speed(t, tilt, p):
+    """v = v0 (1 + A (gamma - gamma0) / gamma0), p = (v0, A, gamma0): the
+    paper's IMU controller ("Controlling cohesion between multiple vehicles")."""
+    return p[0] * (1.0 + p[1] * (tilt - p[2]) / p[2])
+
+
+@dataclasses.dataclass(frozen=True)
+class SpeedLaw:
+    """A compiled speed law and its parameters (``p[0]`` is the nominal speed)."""
+
+    kernel: Callable
+    params: tuple
+
+    def __post_init__(self):
+        params = tuple(_finite(f"params[{k}]", v) for k, v in enumerate(self.params))
+        _require("params", list(params), 1 <= len(params) <= SPEED_PARAMS,
+                 f"give 1 to {SPEED_PARAMS} numbers, the first the nominal speed (m/s)")
+        _require("speed", params[0], params[0] > 0, "must be > 0 (m/s)")
+        object.__setattr__(self, "params", params)
+
+    @property
+    def nominal_speed(self) -> float:
+        return self.params[0]
+
+    def __call__(self, t, tilt):
+        """Evaluate in Python (for checks and plots)."""
+        v = self.kernel(float(t), float(tilt), self.params + (0.0,) * (SPEED_PARAMS - len(self.params)))
+        return max(v, MIN_SPEED_FRACTION * self.params[0])
+
+
+def constant(speed: float) -> SpeedLaw:
+    """Constant speed (m/s)."""
+    return SpeedLaw(constant_speed, (speed,))
+
+
+def tilt_controller(v0: float, gain: float, gamma0: float) -> SpeedLaw:
+    """The paper's tilt controller: v0 (m/s), gain A (>= 0), gamma0 (rad, > 0)."""
+    gain, gamma0 = _finite("gain", gain), _finite("gamma0", gamma0)
+    _require("gain", gain, 0 <= gain <= 100, "must lie in [0, 100]")
+    _require("gamma0", gamma0, 0 < gamma0 < math.pi / 2, "must lie in (0, pi/2) rad, i.e. (0, 90) degrees")
+    return SpeedLaw(tilt_controlled_speed, (v0, gain, gamma0))

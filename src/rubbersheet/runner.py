@@ -1,0 +1,37 @@
+"""Run a scenario end to end: engine, trajectory Dataset, summary, figure."""
+
+from __future__ import annotations
+
+import math
+
+from .analysis.summary import summarize
+from .engine.fields import MembraneField
+from .engine.simulate import initial_state, simulate
+from .io.trajectory import to_dataset
+
+
+def run_scenario(scenario):
+    """Simulate a validated :class:`~rubbersheet.io.scenario.Scenario`.
+
+    Returns ``(run, dataset, summary)``; the summary's ``output`` is empty
+    until the caller writes the files.
+    """
+    setups = scenario.vehicles
+    initial = [initial_state(v.r0, v.phi0, v.heading0) for v in setups]
+    run = simulate(MembraneField(scenario.membrane), [v.vehicle for v in setups], initial,
+                   scenario.duration, speeds=[v.speed for v in setups],
+                   sample_rate=scenario.sample_rate, rtol=scenario.rtol,
+                   atol=scenario.rtol * 1e-3, coupled=scenario.coupled, stop_on=scenario.stop_on)
+    names = [v.name for v in setups]
+    return run, to_dataset(run, names, scenario.text), summarize(run, names, scenario.duration)
+
+
+def describe(summary) -> str:
+    """A few human lines about a run."""
+    lines = []
+    for v in summary["vehicles"]:
+        prec = v["precession_deg"]
+        lines.append(f"{v['name']}: {v['outcome']} at t = {v['t_end']:.2f} s, r in "
+                     f"[{v['r_min']:.3f}, {v['r_max']:.3f}] m, {v['n_periapsides']} periapsides"
+                     + ("" if prec is None or math.isnan(prec) else f", precession {prec:+.1f} deg/period"))
+    return "\n".join(lines)
