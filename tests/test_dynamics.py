@@ -1,0 +1,224 @@
+"""The vehicle engine: invariants, limits and independent SciPy implementations."""
+
+import math
+
+import numba as nb
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from rubbersheet import Membrane
+from rubbersheet.engine.fields import MembraneField, function_field, grid_field
+from rubbersheet.engine.simulate import initial_state, pack_vehicles, simulate
+from rubbersheet.physics import speed as speed_laws
+from rubbersheet.physics.vehicle import GRAVITY, Vehicle
+from rubbersheet.analysis.orbits import clean_apsides
+
+SHEET = Membrane.preset("paper-D13.9")
+FIELD = MembraneField(SHEET)
+HEAVY = Vehicle.preset("paper-heavy")
+V = 0.2
+
+
+def lone_slope(membrane, vehicle, r):
+    _, grad = membrane.lone_vehicle_heights([[r, 0.0]], vehicle.mass, vehicle.radius)
+    return grad[0, 0]
+
+
+def circular_radius(membrane, vehicle, v=V):
+    """r_c with k(r_c) = v^2 / r_c, k = C g dz/dr (paper eq. reformulate2)."""
+    return brentq(lambda r: vehicle.turning * GRAVITY * lone_slope(membrane, vehicle, r) - v**2 / r,
+                  0.3, 0.9, xtol=1e-14)
+
+
+def test_speed_is_kept_exactly_over_120_s():
+    from rubbersheet.engine.simulate import compiled
+    from rubbersheet.engine.fields import membrane_kernel
+
+    run = simulate(FIELD, [HEAVY], [initial_state(0.8, 0.0, math.radians(70))], 120.0)
+    assert run.outcome == ["running"]
+    rhs, _ = compiled(membrane_kernel, speed_laws.constant_speed)
+    table = pack_vehicles([HEAVY], [(V,)]).ravel()
+    dydt = np.empty(3)
+    worst = 0.0
+    for y in run.states[::60, 0]:
+        rhs(0.0, y.copy(), (FIELD.data, FIELD.bounds), table, dydt)
+        worst = max(worst, abs(math.hypot(dydt[0], dydt[1]) / V - 1))
+    assert worst < 1e-10
+    np.testing.assert_allclose(run.observed[:, 0, 1], V, rtol=1e-12)
+    # and the sampled path itself: chord lengths at 120 Hz match v dt to O(dt^2 curvature)
+    chords = np.hypot(*np.diff(run.states[:, 0, :2], axis=0).T)
+    assert np.max(np.abs(chords * 120 / V - 1)) < 1e-5
+
+
+def test_circular_orbit_stays_circular_for_ten_orbits():
+    rc = circular_radius(SHEET, HEAVY)
+    period = 2 * math.pi * rc / V
+    run = simulate(FIELD, [HEAVY], [initial_state(rc, 0.0, math.pi / 2)], 10 * period,
+                   rtol=1e-11, atol=1e-13)
+    r = np.hypot(run.states[:, 0, 0], run.states[:, 0, 1])
+    assert np.max(np.abs(r - rc)) < 1e-6
+    assert run.outcome == ["running"]
+
+
+def test_no_slope_means_a_straight_line():
+    @nb.njit
+    def level(x, y, t):
+        return -0.05
+
+    field = function_field(level, frame_radius=5.0)
+    run = simulate(field, [HEAVY], [(0.1, -0.2, 0.3)], 10.0)
+    expected = np.array([0.1, -0.2]) + V * run.times[:, None] * np.array([math.cos(0.3), math.sin(0.3)])
+    np.testing.assert_allclose(run.states[:, 0, :2], expected, atol=1e-12)
+    np.testing.assert_allclose(run.states[:, 0, 2], 0.3, atol=1e-15)
+
+
+# -- independent SciPy implementation of eqs. eomGen1/2 with S9 heights -------
+
+def paper_heights(positions, masses, radius, membrane):
+    """paper eq. analSlnMem on the disc (written here independently)."""
+    R, lam, sigma = membrane.radius, membrane.lam, membrane.areal_density
+    z = []
+    for i, ri in enumerate(positions):
+        value = math.pi / 2 * (ri @ ri - R**2) + masses[i] / sigma * math.log(radius * R / (R**2 - ri @ ri))
+        for j, rj in enumerate(positions):
+            if j != i:
+                image = (R / np.linalg.norm(rj)) ** 2 * rj
+                value += masses[j] / sigma * (math.log(np.linalg.norm(ri - rj) / np.linalg.norm(ri - image))
+                                              - math.log(np.linalg.norm(rj) / R))
+        z.append(value / (2 * math.pi * lam))
+    return np.array(z)
+
+
+def paper_rhs(membrane, masses, radius, C):
+    h = 1e-6
+
+    def rhs(t, s):
+        n = len(s) // 4
+        pos = s.reshape(n, 4)[:, :2]
+        out = np.empty_like(s)
+        for i in range(n):
+            grad = []
+            for axis in range(2):
+                plus, minus = pos.copy(), pos.copy()
+                plus[i, axis] += h
+                minus[i, axis] -= h
+                grad.append((paper_heights(plus, masses, radius, membrane)[i]
+                             - paper_heights(minus, masses, radius, membrane)[i]) / (2 * h))
+            dx, dy = -grad[0], -grad[1]
+            vx, vy = s[4 * i + 2], s[4 * i + 3]
+            cross = (dx * vy - dy * vx) / (vx**2 + vy**2)
+            out[4 * i:4 * i + 4] = vx, vy, C * GRAVITY * vy * cross, -C * GRAVITY * vx * cross
+        return out
+
+    return rhs
+
+
+@pytest.mark.parametrize("starts", [
+    pytest.param([(0.6, 0.0, 90.0)], id="one"),
+    pytest.param([(0.6, 0.0, 90.0), (0.6, 45.0, 90.0)], id="two-coupled"),
+])
+def test_agrees_with_an_independent_scipy_implementation(starts):
+    disc = Membrane.preset("paper-flat")
+    masses = [0.165, 0.165 * 1.37][:len(starts)]
+    cars = [Vehicle(mass=m, radius=0.05, com_offset=0.01) for m in masses]
+    initial = [initial_state(r, math.radians(p), math.radians(h)) for r, p, h in starts]
+    run = simulate(MembraneField(disc), cars, initial, 30.0, sample_rate=1.0, rtol=1e-12, atol=1e-14)
+    s0 = np.concatenate([[x, y, V * math.cos(psi), V * math.sin(psi)] for x, y, psi in initial])
+    ref = solve_ivp(paper_rhs(disc, masses, 0.05, cars[0].turning), (0, 30.0), s0, method="DOP853",
+                    rtol=1e-12, atol=1e-14)
+    end = ref.y[:, -1].reshape(len(starts), 4)[:, :2]
+    np.testing.assert_allclose(run.final[:, :2], end, atol=1e-7)
+
+
+def test_axisymmetric_form_agrees():
+    """paper eqs. reformulate1/2 in polar coordinates, k(r) = C g dz/dr."""
+    k = lambda r: HEAVY.turning * GRAVITY * lone_slope(SHEET, HEAVY, r)
+
+    def polar_rhs(t, s):
+        r, phi, rdot, phidot = s
+        vr, vphi = rdot, r * phidot
+        v = math.hypot(vr, vphi)
+        sin_theta = vphi / v
+        a = k(r) * sin_theta
+        return [rdot, phidot, r * phidot**2 - a * sin_theta, (a / r) * (vr / v) - 2 * rdot * phidot / r]
+
+    heading = math.radians(75)
+    ref = solve_ivp(polar_rhs, (0, 20.0), [0.7, 0.0, V * math.cos(heading), V * math.sin(heading) / 0.7],
+                    method="DOP853", rtol=1e-12, atol=1e-14)
+    run = simulate(FIELD, [HEAVY], [initial_state(0.7, 0.0, heading)], 20.0, sample_rate=1.0,
+                   rtol=1e-12, atol=1e-14)
+    r_end, phi_end = ref.y[0, -1], ref.y[1, -1]
+    np.testing.assert_allclose(run.final[0, :2], [r_end * math.cos(phi_end), r_end * math.sin(phi_end)],
+                               atol=1e-7)
+
+
+def test_imbalance_changes_eccentricity_as_exp_minus_epsilon_phi_over_2():
+    """paper S2, eq. analApprx: the radial oscillation's envelope decays
+    like exp(-epsilon phi / 2) for a counter-clockwise orbit."""
+    rc = circular_radius(SHEET, HEAVY)
+    for epsilon in (0.03, -0.03):
+        car = Vehicle.preset("paper-heavy", epsilon=epsilon)
+        run = simulate(FIELD, [car], [initial_state(rc + 0.01, 0.0, math.pi / 2)], 150.0)
+        aps = clean_apsides(run.apsides[0])
+        t, r, kind = aps[:, 0], aps[:, 1], aps[:, 3]
+        # azimuth travelled at each apsis, from the sampled unwrapped angle
+        phi = np.interp(t, run.times, np.unwrap(np.arctan2(run.states[:, 0, 1], run.states[:, 0, 0])))
+        amplitude = np.abs(np.diff(r)) / 2
+        mid = (phi[1:] + phi[:-1]) / 2
+        slope = np.polyfit(mid, np.log(amplitude), 1)[0]
+        assert slope == pytest.approx(-epsilon / 2, rel=0.05)
+
+
+def test_independent_batch_equals_lone_runs():
+    starts = [initial_state(0.6, 0.0, math.pi / 2), initial_state(0.5, 1.0, math.radians(120))]
+    batch = simulate(FIELD, [HEAVY, HEAVY], starts, 20.0, coupled=False)
+    for i, start in enumerate(starts):
+        lone = simulate(FIELD, [HEAVY], [start], 20.0)
+        np.testing.assert_array_equal(batch.states[:, i], lone.states[:, 0])
+
+
+def test_cap_event_is_located_on_the_rim():
+    run = simulate(FIELD, [HEAVY], [initial_state(0.5, 0.0, math.radians(170))], 30.0)
+    assert run.outcome == ["cap"]
+    r_end = math.hypot(*run.final[0, :2])
+    # 1e-9 s at 0.2 m/s is 2e-10 m
+    assert abs(r_end - (SHEET.cap_radius + HEAVY.radius)) < 2e-10
+
+
+def test_a_moved_depression_steers_a_car():
+    """paper movie S4: a dent pushed across a flat sheet guides the car."""
+    from examples.moving_depression import run_example
+
+    run, lead = run_example(duration=20.0)
+    assert run.outcome == ["running"]  # alone it would have reached the frame after ~9 s
+    gap = np.hypot(run.states[:, 0, 0] - lead[:, 0], run.states[:, 0, 1] - lead[:, 1])
+    assert gap.max() < 0.35                                         # it stays with the dent
+    assert run.states[-1, 0, 0] == pytest.approx(lead[-1, 0], abs=0.2)  # and is carried along
+
+
+def test_grid_field_reproduces_the_membrane():
+    """A gridded sheet (bicubic Hermite, continuous gradient) drives like the
+    closed form it was sampled from, to the interpolation error."""
+    axis = np.linspace(-1.2, 1.2, 241)
+    gx, gy = np.meshgrid(axis, axis, indexing="ij")
+    r = np.hypot(gx, gy)
+    ok = (r > 0.11) & (r < 1.14)
+    z = np.zeros_like(gx)
+    pts = np.column_stack([gx[ok], gy[ok]])
+    z[ok] = SHEET.lone_vehicle_heights(pts, HEAVY.mass, HEAVY.radius)[0]
+    field = grid_field(axis, axis, z, frame_radius=1.14)
+    start = [initial_state(0.6, 0.3, math.pi / 2)]
+    gridded = simulate(field, [HEAVY], start, 20.0, sample_rate=1.0)
+    exact = simulate(FIELD, [HEAVY], start, 20.0, sample_rate=1.0)
+    assert np.max(np.abs(gridded.states[:, 0, :2] - exact.states[:, 0, :2])) < 2e-4
+
+
+def test_tilt_controller_speeds_up_with_tilt():
+    law = speed_laws.tilt_controller(0.15, 4.0, math.radians(15))
+    assert law(0.0, math.radians(15)) == pytest.approx(0.15)
+    assert law(0.0, math.radians(20)) == pytest.approx(0.15 * (1 + 4 * 5 / 15))
+    assert law(0.0, 0.0) == pytest.approx(0.15 * speed_laws.MIN_SPEED_FRACTION)
+    with pytest.raises(ValueError, match="gamma0"):
+        speed_laws.tilt_controller(0.15, 4.0, 0.0)
