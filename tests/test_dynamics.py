@@ -34,11 +34,10 @@ def circular_radius(membrane, vehicle, v=V):
 
 def test_speed_is_kept_exactly_over_120_s():
     from rubbersheet.engine.simulate import compiled
-    from rubbersheet.engine.fields import membrane_kernel
 
     run = simulate(FIELD, [HEAVY], [initial_state(0.8, 0.0, math.radians(70))], 120.0)
     assert run.outcome == ["running"]
-    rhs, _ = compiled(membrane_kernel, speed_laws.constant_speed)
+    rhs, _ = compiled(FIELD, speed_laws.constant_speed)
     table = pack_vehicles([HEAVY], [(V,)]).ravel()
     dydt = np.empty(3)
     worst = 0.0

@@ -248,3 +248,14 @@ def test_unknown_preset_lists_the_choices():
 def test_bad_vehicles_are_named(positions, masses, radii, match):
     with pytest.raises(ValueError, match=match):
         ANNULUS.vehicle_heights(positions, masses, radii)
+
+
+@pytest.mark.parametrize("membrane", SHEETS)
+def test_hot_path_slope_equals_the_height_gradient(membrane):
+    """greens.lone_slope (used by the engine) is lone_height's gradient."""
+    sheet = membrane.sheet
+    for r in (0.1, 0.35, 0.8, 1.15):
+        x, y = polar(r, 0.7)
+        _, gx, gy = greens.lone_height(x, y, 0.165, 0.05, sheet)
+        sx, sy = greens.lone_slope(x, y, 0.165, 0.05, sheet)
+        assert (sx, sy) == pytest.approx((gx, gy), rel=1e-13, abs=1e-16)

@@ -20,20 +20,26 @@ import numba as nb
 
 from ..physics.speed import MIN_SPEED_FRACTION
 from ..physics.vehicle import GRAVITY
-from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, NP, RADIUS, SPEED, SPEED_PARAMS, TURNING
+from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, NP, RADIUS, SPEED, TURNING
 
 
-def make_rhs(field_kernel, speed_kernel):
+@nb.njit(cache=True, inline="always")
+def _speed_params(run, b):
+    """The speed law's parameters as a tuple (no array view in the hot loop)."""
+    return (run[b + SPEED], run[b + SPEED + 1], run[b + SPEED + 2], run[b + SPEED + 3])
+
+
+def make_rhs(slope_kernel, speed_kernel):
     """Compile the right-hand side ``rhs(t, y, shared, run, dydt)`` for a
-    field and a speed law; ``shared = (field data, bounds)``."""
+    field's slope kernel and a speed law; ``shared = (field data, bounds)``."""
 
     @nb.njit
     def rhs(t, y, shared, run, dydt):
         data = shared[0]
         for i in range(y.shape[0] // 3):
-            z, zx, zy = field_kernel(t, i, y, run, data)
+            zx, zy = slope_kernel(t, i, y, run, data)
             b = NP * i
-            v = speed_kernel(t, math.atan(math.hypot(zx, zy)), run[b + SPEED:b + SPEED + SPEED_PARAMS])
+            v = speed_kernel(t, math.atan(math.hypot(zx, zy)), _speed_params(run, b))
             v = max(v, MIN_SPEED_FRACTION * run[b + SPEED])
             c, s = math.cos(y[3 * i + 2]), math.sin(y[3 * i + 2])
             dydt[3 * i] = v * c
@@ -44,7 +50,7 @@ def make_rhs(field_kernel, speed_kernel):
     return rhs
 
 
-def make_observer(field_kernel, speed_kernel):
+def make_observer(height_kernel, speed_kernel):
     """Compile ``observe(t, y, shared, run, out)``: height, speed and tilt of
     every vehicle (``out`` shape (N, 3)), for the trajectory's outputs."""
 
@@ -52,10 +58,10 @@ def make_observer(field_kernel, speed_kernel):
     def observe(t, y, shared, run, out):
         data = shared[0]
         for i in range(y.shape[0] // 3):
-            z, zx, zy = field_kernel(t, i, y, run, data)
+            z, zx, zy = height_kernel(t, i, y, run, data)
             tilt = math.atan(math.hypot(zx, zy))
             b = NP * i
-            v = speed_kernel(t, tilt, run[b + SPEED:b + SPEED + SPEED_PARAMS])
+            v = speed_kernel(t, tilt, _speed_params(run, b))
             out[i, 0] = z
             out[i, 1] = max(v, MIN_SPEED_FRACTION * run[b + SPEED])
             out[i, 2] = tilt

@@ -1,11 +1,12 @@
 """Height fields the vehicles drive on, as compiled kernels.
 
-A field gives the engine a compiled ``kernel(t, i, y, run, data) ->
-(z, dz/dx, dz/dy)``: the height of vehicle ``i`` (m) and its gradient with
-respect to the vehicle's own position, given the state ``y`` of all vehicles
-(``x, y, heading`` per vehicle) and the per-vehicle parameters ``run`` (layout
-in :mod:`rubbersheet.engine.layout`). The engine does not know which field it
-drives on. ``bounds`` gives the frame and cap radii (m) for the events
+A field gives the engine two compiled kernels: ``slope(t, i, y, run, data) ->
+(dz/dx, dz/dy)``, the gradient of vehicle ``i``'s height with respect to its own
+position (the hot path of every right-hand side), and ``height(t, i, y, run,
+data) -> (z, dz/dx, dz/dy)`` for the outputs; ``y`` is the state of all
+vehicles (``x, y, heading`` per vehicle) and ``run`` the per-vehicle
+parameters (layout in :mod:`rubbersheet.engine.layout`). The engine does not
+know which field it drives on. ``bounds`` gives the frame and cap radii (m) for the events
 (``inf`` and ``0`` where there are none).
 """
 
@@ -22,7 +23,25 @@ from .layout import MASS, NP, RADIUS
 
 
 @nb.njit(cache=True)
-def membrane_kernel(t, i, y, run, sheet):
+def membrane_slope(t, i, y, run, sheet):
+    """grad z_i of vehicle i among all vehicles on the membrane (paper S9)."""
+    R = sheet[greens.RADIUS]
+    xi, yi = y[3 * i], y[3 * i + 1]
+    zx, zy = greens.lone_slope(xi, yi, run[NP * i + MASS], run[NP * i + RADIUS], sheet)
+    n = y.shape[0] // 3
+    if n > 1:
+        scale = 1.0 / (2.0 * math.pi * sheet[greens.AREAL_DENSITY] * sheet[greens.LAM] * R)
+        zi = complex(xi / R, yi / R)
+        for j in range(n):
+            if j != i:
+                _, gx, gy = greens.pair_green(zi, complex(y[3 * j] / R, y[3 * j + 1] / R), sheet)
+                zx += run[NP * j + MASS] * scale * gx
+                zy += run[NP * j + MASS] * scale * gy
+    return zx, zy
+
+
+@nb.njit(cache=True)
+def membrane_height(t, i, y, run, sheet):
     """Vehicle i's height among all vehicles on the membrane (paper S9):
     the lone-vehicle closed form plus the Green's function of every other."""
     R = sheet[greens.RADIUS]
@@ -46,7 +65,8 @@ def membrane_kernel(t, i, y, run, sheet):
 class MembraneField:
     """The membrane of :class:`rubbersheet.Membrane`, every vehicle loading it."""
 
-    kernel = staticmethod(membrane_kernel)
+    height = staticmethod(membrane_height)
+    slope = staticmethod(membrane_slope)
 
     def __init__(self, membrane: Membrane):
         self.membrane = membrane
@@ -69,23 +89,26 @@ def function_field(height, frame_radius=math.inf, gradient=None):
     step = 1e-6
     if gradient is None:
         @nb.njit
-        def kernel(t, i, y, run, data):
-            x0, y0 = y[3 * i], y[3 * i + 1]
-            gx = (height(x0 + step, y0, t) - height(x0 - step, y0, t)) / (2 * step)
-            gy = (height(x0, y0 + step, t) - height(x0, y0 - step, t)) / (2 * step)
-            return height(x0, y0, t), gx, gy
-    else:
-        @nb.njit
-        def kernel(t, i, y, run, data):
-            x0, y0 = y[3 * i], y[3 * i + 1]
-            gx, gy = gradient(x0, y0, t)
-            return height(x0, y0, t), gx, gy
-    return _Field(kernel, np.zeros(1), np.array([frame_radius, 0.0]), f"function_field({height})")
+        def gradient(x0, y0, t):
+            return ((height(x0 + step, y0, t) - height(x0 - step, y0, t)) / (2 * step),
+                    (height(x0, y0 + step, t) - height(x0, y0 - step, t)) / (2 * step))
+
+    @nb.njit
+    def slope(t, i, y, run, data):
+        return gradient(y[3 * i], y[3 * i + 1], t)
+
+    @nb.njit
+    def value(t, i, y, run, data):
+        gx, gy = gradient(y[3 * i], y[3 * i + 1], t)
+        return height(y[3 * i], y[3 * i + 1], t), gx, gy
+
+    return _Field(value, slope, np.zeros(1), np.array([frame_radius, 0.0]), f"function_field({height})")
 
 
 class _Field:
-    def __init__(self, kernel, data, bounds, description):
-        self.kernel, self.data, self.bounds, self.description = kernel, data, bounds, description
+    def __init__(self, height, slope, data, bounds, description):
+        self.height, self.slope, self.data, self.bounds = height, slope, data, bounds
+        self.description = description
 
     def __repr__(self):
         return self.description
@@ -101,7 +124,7 @@ def _hermite(s):
 
 
 @nb.njit(cache=True)
-def grid_kernel(t, i, y, run, data):
+def grid_height(t, i, y, run, data):
     """Bicubic Hermite interpolation of a gridded height: C1 (continuous
     gradient), exact for cubics; node derivatives from the grid."""
     meta, z, zx, zy, zxy = data
@@ -128,6 +151,12 @@ def grid_kernel(t, i, y, run, data):
     return value, gu / dx, gw / dy
 
 
+@nb.njit(cache=True)
+def grid_slope(t, i, y, run, data):
+    _, gx, gy = grid_height(t, i, y, run, data)
+    return gx, gy
+
+
 def grid_field(x, y, z, frame_radius=None):
     """A field from heights ``z[i, j]`` (m) on the regular grid ``x[i]``, ``y[j]``
     (for example a measured sheet). The vehicles do not load it. Vehicles
@@ -149,5 +178,5 @@ def grid_field(x, y, z, frame_radius=None):
         frame_radius = min(-x[0], x[-1], -y[0], y[-1])
         _require("x, y", (x[0], x[-1], y[0], y[-1]), frame_radius > 0,
                  "the grid must contain the origin (the sheet's centre)")
-    return _Field(grid_kernel, (meta, z, zx, zy, zxy), np.array([frame_radius, 0.0]),
+    return _Field(grid_height, grid_slope, (meta, z, zx, zy, zxy), np.array([frame_radius, 0.0]),
                   f"grid_field({x.size} x {y.size})")

@@ -25,11 +25,11 @@ STOP_REASONS = ("cap", "frame", "contact")
 _COMPILED: dict = {}
 
 
-def compiled(field_kernel, speed_kernel):
+def compiled(field, speed_kernel):
     """The rhs and observer for a field and speed law, compiled once per process."""
-    key = (field_kernel, speed_kernel)
+    key = (field.slope, field.height, speed_kernel)
     if key not in _COMPILED:
-        _COMPILED[key] = (make_rhs(field_kernel, speed_kernel), make_observer(field_kernel, speed_kernel))
+        _COMPILED[key] = (make_rhs(field.slope, speed_kernel), make_observer(field.height, speed_kernel))
     return _COMPILED[key]
 
 
@@ -130,7 +130,7 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
                              + {"rtol": "in (0, 1)", "sample_rate": ">= 0"}.get(name, "> 0"))
     kernel, params = common_speed_kernel(speeds)
     table = pack_vehicles(vehicles, params)
-    rhs, observe = compiled(field.kernel, kernel)
+    rhs, observe = compiled(field, kernel)
     shared = (field.data, field.bounds)
     times = (np.arange(int(math.floor(duration * sample_rate + 1e-9)) + 1) / sample_rate
              if sample_rate > 0 else np.zeros(0))

@@ -120,6 +120,38 @@ def self_image(rho, sheet):
 
 
 @nb.njit(cache=True)
+def _dlog_p_real(t, q, n):
+    """d log P / dt for real t in (q^2, 1), without P itself (the hot path)."""
+    dlog = -1.0 / (1.0 - t)
+    q2 = q * q
+    q2n = 1.0
+    t2 = t * t
+    for _ in range(n):
+        q2n *= q2
+        a = 1.0 - q2n * t
+        b = 1.0 - q2n / t
+        dlog += q2n * (a - t2 * b) / (t2 * a * b)  # -q2n/a + q2n/(t^2 b)
+    return dlog
+
+
+@nb.njit(cache=True)
+def lone_slope(x, y, mass, radius, sheet):
+    """grad z (dimensionless) of a vehicle alone at (x, y): the gradient of
+    :func:`lone_height` without the height, for right-hand sides."""
+    R = sheet[RADIUS]
+    r = math.sqrt(x * x + y * y)
+    if r == 0.0:
+        return 0.0, 0.0
+    rho = r / R
+    dh = -2.0 * rho * _dlog_p_real(rho * rho, sheet[Q], int(sheet[N_TERMS]))
+    if sheet[N_TERMS] > 0:
+        dh -= 2.0 * math.log(rho) / rho * sheet[INV_LOG_Q]
+    k = mass / (2.0 * math.pi * sheet[AREAL_DENSITY] * sheet[LAM])
+    dzdr = bare_slope_at(r, sheet) + k * dh / R
+    return dzdr * x / r, dzdr * y / r
+
+
+@nb.njit(cache=True)
 def _dlog_q(x, q, n):
     """log|Q(x)| and Q'(x)/Q(x) for complex x."""
     prod = 1.0 + 0.0j

@@ -135,7 +135,7 @@ class Membrane:
         """
         r = np.hypot(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         self._check_radii("r", r)
-        r = np.maximum(r, self.cap_radius)
+        r = np.clip(r, self.cap_radius, self.radius)
         z = (r**2 - self.radius**2) / (4 * self.lam)
         if self.has_cap:
             z = z + self.log_coefficient * np.log(r / self.radius)
@@ -151,7 +151,8 @@ class Membrane:
         return slope
 
     def _check_radii(self, name, r):
-        bad = ~(np.isfinite(r) & (r <= self.radius))
+        # points on the frame computed in floating point may sit 1e-16 outside
+        bad = ~(np.isfinite(r) & (r <= self.radius * (1 + 1e-12)))
         if np.any(bad):
             value = float(r[bad].flat[0]) if r.ndim else float(r)
             raise ValueError(f"{name} = {value!r} is not allowed: points must lie within the "
@@ -164,6 +165,8 @@ class Membrane:
         Raises ValueError naming the first offending parameter.
         """
         positions = np.array(positions, dtype=float, ndmin=2)
+        if positions.size == 0:
+            return np.zeros((0, 2)), np.zeros(0), np.zeros(0)
         if positions.ndim != 2 or positions.shape[1] != 2:
             raise ValueError(f"positions has shape {positions.shape}: must be (N, 2)")
         n = positions.shape[0]
@@ -230,10 +233,7 @@ class Membrane:
         points = np.array(points, dtype=float, ndmin=2)
         r = np.hypot(points[:, 0], points[:, 1])
         self._check_radii("points", r)
-        if len(positions):
-            p, m, a = self.check_vehicles(positions, masses, radii)
-        else:
-            p, m, a = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+        p, m, a = self.check_vehicles(positions, masses, radii)
         inside = r >= self.cap_radius
         out = np.full(points.shape[0], -self.depression)
         out[inside] = greens.field_heights(points[inside], p, m, a, self._sheet)

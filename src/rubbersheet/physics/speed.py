@@ -2,7 +2,8 @@
 
 A speed law is a small object with a compiled ``kernel(t, tilt, p) -> v``
 (numba ``@njit``; ``t`` in s, ``tilt`` in rad, ``v`` in m/s) and the parameter
-values ``p`` it reads (a tuple of up to ``SPEED_PARAMS`` floats). Pass your own:
+values ``p`` it reads (up to ``SPEED_PARAMS`` floats; the kernel receives a
+tuple of exactly ``SPEED_PARAMS``, zero-padded). Pass your own:
 
 >>> import numba
 >>> @numba.njit
@@ -57,12 +58,18 @@ class SpeedLaw:
         object.__setattr__(self, "params", params)
 
     @property
+    def padded(self) -> tuple:
+        """The parameters padded with zeros to SPEED_PARAMS entries, as the
+        engine passes them to the kernel (a tuple of floats)."""
+        return self.params + (0.0,) * (SPEED_PARAMS - len(self.params))
+
+    @property
     def nominal_speed(self) -> float:
         return self.params[0]
 
     def __call__(self, t, tilt):
         """Evaluate in Python (for checks and plots)."""
-        v = self.kernel(float(t), float(tilt), self.params + (0.0,) * (SPEED_PARAMS - len(self.params)))
+        v = self.kernel(float(t), float(tilt), self.padded)
         return max(v, MIN_SPEED_FRACTION * self.params[0])
 
 
