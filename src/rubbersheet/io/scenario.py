@@ -183,10 +183,20 @@ def _vehicle(table: dict, k: int, source: str) -> VehicleSetup:
 
 def parse(text: str, source: str = "<scenario>") -> Scenario:
     """A validated :class:`Scenario` from TOML text."""
+    return from_document(read_toml(text, source), source, text)
+
+
+def read_toml(text: str, source: str = "<scenario>") -> dict:
+    """The TOML document as a dict; errors name the source."""
     try:
-        doc = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+
+
+def from_document(doc: dict, source: str = "<scenario>", text: str = "") -> Scenario:
+    """A validated :class:`Scenario` from a parsed TOML document (a dict as
+    :func:`tomllib.loads` returns it); ``text`` is kept for the outputs."""
     for key in doc:
         if key not in ("membrane", "vehicle", "run"):
             raise ScenarioError(f"{source}: unknown key {key} (= {doc[key]!r}): allowed tables are "
