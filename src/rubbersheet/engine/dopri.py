@@ -1,0 +1,658 @@
+"""Adaptive Dormand–Prince 5(4) integrator with dense output and events (numba).
+
+Unit-free compiled core, no validation inside: the checked Python entry point
+is :func:`solve`. The method, error norm, step-size controller, initial step
+and dense output follow Hairer, Norsett & Wanner, *Solving ODEs I*, code
+DOPRI5 (FSAL, PI controller with beta = 0.04, safety 0.9, step factors in
+[0.2, 10], HINIT, CONTD5 4th-order continuous extension).
+
+Callables (all ``@njit``)
+-------------------------
+``rhs(t, y, shared, run, dydt) -> None``
+    writes dy/dt into ``dydt``. ``y`` and ``dydt`` are C-contiguous float64
+    1-D arrays; ``shared`` is any numba-typable value common to all runs
+    (typically a tuple of arrays); ``run`` is a float64 1-D array of per-run
+    parameters.
+``events(t, y, shared, run, out) -> None``
+    fills ``out[k]`` for k < n_events = ``terminal.size``. Event k happens
+    where ``out[k]`` changes sign within a step: from < 0 to >= 0 is direction
+    +1, from > 0 to <= 0 is direction -1 (a 0 at t0 does not fire). The time
+    reported is the end, on the "after" side, of a bracket of width
+    <= ``event_tol`` found by an Illinois/bisection search on the dense
+    output. Sign changes that cancel within one step are not seen. Pass
+    :func:`no_events` with an empty ``terminal`` for none.
+
+Core: :func:`integrate` returns the tuple (layout ``RESULT_FIELDS``)::
+
+    (samples (n_samples, n), n_filled, status, t_final, y_final (n,),
+     ev_index (L,), ev_dir (L,), ev_time (L,), ev_state (L, n), n_logged,
+     n_steps, n_rejected, n_rhs_evals)
+
+``samples[i]`` is the state at ``sample_times[i]`` for ``i < n_filled``; the
+rows not reached are NaN. ``sample_times`` must be sorted in the direction of
+integration and lie within [t0, t_end] (backward integration, t_end < t0, is
+allowed). Event logs hold every event in time order (terminal ones included),
+L = n_logged; events at exactly the same time are logged non-terminal first,
+then by index, and logging ends with the first terminal event, so with
+status 1 the stopping event is ``ev_index[-1]`` at ``t_final`` (state
+``y_final``). ``n_steps`` counts accepted steps, ``max_steps`` bounds accepted
+plus rejected ones; ``n_rhs_evals`` includes the one of the initial-step
+guess. Status codes (``STATUS``): 0 reached t_end, 1 terminal event, -1
+max_steps exceeded, -2 step size underflow or non-finite state (y0, f(t0, y0),
+or a trial state that stays non-finite as the step shrinks to underflow);
+``t_final``/``y_final`` are then the last accepted, finite, state.
+
+The callables must be thread-safe (no writes to ``shared``) for the batch.
+Arguments are not checked: ``rtol > 0`` and ``atol >= 0`` (scalars or
+length-n arrays), ``event_tol > 0``, sorted ``sample_times`` within the span
+(times before t0 get y0, times beyond t_end stay NaN).
+
+Batch: :func:`integrate_batch` runs :func:`integrate` for each row of
+``y0s``/``runs`` in a ``prange`` and stacks the results with a leading run
+axis; event logs are padded to the largest count over runs (index -1,
+direction 0, time and state NaN) with the per-run count in ``n_logged``.
+Each run is computed exactly as a lone :func:`integrate` call: results are
+bit-identical and independent of the number of threads.
+
+Compile time: every (rhs, events, argument types) combination compiles
+``integrate`` (~2 s), ``integrate_batch`` adds ~3 s more. Pass arrays that
+are already C-contiguous float64 (a different layout or dtype, a bool vs int
+``terminal``, scalar vs array tolerances each give one more compilation).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+# error_model="numpy" everywhere: a float division by zero gives inf/NaN (then
+# handled as a non-finite state) instead of raising ZeroDivisionError.
+# No cache=True for functions taking rhs/events (dispatcher) arguments: in
+# numba 0.68 the cache index is keyed on the dispatcher type, whose identity
+# differs in every process, so the cache never hits and each process writes
+# another .nbc file. Helpers with plain signatures are cached (cache=True).
+_CACHE = False
+
+STATUS = {
+    0: "reached t_end",
+    1: "terminal event",
+    -1: "max_steps exceeded",
+    -2: "step size underflow or non-finite state",
+}
+RESULT_FIELDS = (
+    "samples", "n_filled", "status", "t_final", "y_final", "ev_index", "ev_dir",
+    "ev_time", "ev_state", "n_logged", "n_steps", "n_rejected", "n_rhs_evals",
+)
+
+# Dormand–Prince 5(4) tableau (c6 = c7 = 1).
+C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
+A21 = 1.0 / 5.0
+A31, A32 = 3.0 / 40.0, 9.0 / 40.0
+A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+A61, A62, A63, A64, A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
+A71, A73, A74, A75, A76 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+# Error estimate: 5th- minus 4th-order weights.
+E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0,
+                          -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0)
+# Dense output (Hairer's CONTD5).
+D1 = -12715105075.0 / 11282082432.0
+D3 = 87487479700.0 / 32700410799.0
+D4 = -10690763975.0 / 1880347072.0
+D5 = 701980252875.0 / 199316789632.0
+D6 = -1453857185.0 / 822651844.0
+D7 = 69997945.0 / 29380423.0
+
+SAFE, FAC_MIN, FAC_MAX, BETA = 0.9, 0.2, 10.0, 0.04
+EXPO1 = 0.2 - 0.75 * BETA
+EPS = 2.220446049250313e-16
+
+
+@nb.njit(cache=_CACHE, error_model="numpy")
+def no_events(t, y, shared, run, out):
+    """Event function for no events (use with an empty ``terminal``)."""
+    return None
+
+
+@nb.njit(cache=_CACHE, error_model="numpy")
+def _stages(rhs, t, y, h, k, shared, run, ytmp, ynew):
+    """One dopri5 step from (t, y), k[0] = f(t, y): fills k[1..6], ynew."""
+    n = y.size
+    for i in range(n):
+        ytmp[i] = y[i] + h * A21 * k[0, i]
+    rhs(t + C2 * h, ytmp, shared, run, k[1])
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A31 * k[0, i] + A32 * k[1, i])
+    rhs(t + C3 * h, ytmp, shared, run, k[2])
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A41 * k[0, i] + A42 * k[1, i] + A43 * k[2, i])
+    rhs(t + C4 * h, ytmp, shared, run, k[3])
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A51 * k[0, i] + A52 * k[1, i] + A53 * k[2, i] + A54 * k[3, i])
+    rhs(t + C5 * h, ytmp, shared, run, k[4])
+    for i in range(n):
+        ytmp[i] = y[i] + h * (A61 * k[0, i] + A62 * k[1, i] + A63 * k[2, i] + A64 * k[3, i]
+                              + A65 * k[4, i])
+    rhs(t + h, ytmp, shared, run, k[5])
+    for i in range(n):
+        ynew[i] = y[i] + h * (A71 * k[0, i] + A73 * k[2, i] + A74 * k[3, i] + A75 * k[4, i]
+                              + A76 * k[5, i])
+    rhs(t + h, ynew, shared, run, k[6])
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _dense(rc, y, ynew, k, h):
+    """Coefficients of the continuous extension of the step just taken."""
+    for i in range(y.size):
+        dy = ynew[i] - y[i]
+        b = h * k[0, i] - dy
+        rc[0, i] = y[i]
+        rc[1, i] = dy
+        rc[2, i] = b
+        rc[3, i] = dy - h * k[6, i] - b
+        rc[4, i] = h * (D1 * k[0, i] + D3 * k[2, i] + D4 * k[3, i] + D5 * k[4, i]
+                        + D6 * k[5, i] + D7 * k[6, i])
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _interp(rc, theta, out):
+    """Dense-output state at t + theta h."""
+    th1 = 1.0 - theta
+    for i in range(out.size):
+        out[i] = rc[0, i] + theta * (rc[1, i] + th1 * (rc[2, i] + theta * (rc[3, i] + th1 * rc[4, i])))
+
+
+@nb.njit(cache=_CACHE, error_model="numpy")
+def _locate(events, j, s, t, h, a, b, fa, fb, rc, shared, run, ytmp, gtmp, tol):
+    """First time in (a, b] where s * g_j >= 0, to within tol; fa < 0 <= fb.
+
+    Illinois (regula falsi with halving of a retained end value), with a
+    bisection whenever one end has been kept three times in a row.
+    """
+    side = 0
+    keep = 0
+    for _ in range(300):
+        if fb == 0.0 or abs(b - a) <= max(tol, 4.0 * EPS * max(abs(a), abs(b))):
+            break
+        x = b - fb * (b - a) / (fb - fa)
+        if keep >= 3 or not ((x - a) * (x - b) < 0.0):
+            x = 0.5 * (a + b)
+            keep = 0
+        if x == a or x == b:
+            break
+        _interp(rc, (x - t) / h, ytmp)
+        events(x, ytmp, shared, run, gtmp)
+        fx = s * gtmp[j]
+        if fx >= 0.0:
+            b, fb = x, fx
+            if side == 1:
+                fa *= 0.5
+                keep += 1
+            else:
+                keep = 1
+            side = 1
+        else:
+            a, fa = x, fx
+            if side == -1:
+                fb *= 0.5
+                keep += 1
+            else:
+                keep = 1
+            side = -1
+    return b
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _copy(dst, src):
+    for i in range(dst.size):
+        dst[i] = src[i]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _resize(ev_index, ev_dir, ev_time, ev_state, m, cap):
+    """Event-log arrays of capacity cap holding the first m entries."""
+    n = ev_state.shape[1]
+    ix = np.empty(cap, np.int64)
+    dr = np.empty(cap, np.int64)
+    tm = np.empty(cap)
+    st = np.empty((cap, n))
+    for i in range(m):
+        ix[i] = ev_index[i]
+        dr[i] = ev_dir[i]
+        tm[i] = ev_time[i]
+        for j in range(n):
+            st[i, j] = ev_state[i, j]
+    return ix, dr, tm, st
+
+
+def _as_vector(v, n):
+    """Scalar or length-n array v as a new float64 array of length n (jitted)."""
+
+
+@nb.extending.overload(_as_vector)
+def _as_vector_impl(v, n):
+    if isinstance(v, nb.types.Array):
+        def impl(v, n):
+            out = np.empty(n)
+            for i in range(n):
+                out[i] = v[i]
+            return out
+    else:
+        def impl(v, n):
+            out = np.empty(n)
+            for i in range(n):
+                out[i] = v
+            return out
+    return impl
+
+
+@nb.njit(cache=_CACHE, error_model="numpy")
+def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1):
+    """Initial step size (Hairer's HINIT, order 5); d = +-1 is the direction."""
+    n = y.size
+    dnf = 0.0
+    dny = 0.0
+    for i in range(n):
+        sk = atol[i] + rtol[i] * abs(y[i])
+        if sk > 0.0:  # (atol = 0 and y = 0: no scale, skipped)
+            dnf += (f0[i] / sk) ** 2
+            dny += (y[i] / sk) ** 2
+    h = 1e-6 if (dnf <= 1e-10 or dny <= 1e-10) else math.sqrt(dny / dnf) * 0.01
+    h = min(h, hmax)
+    for i in range(n):
+        y1[i] = y[i] + d * h * f0[i]
+    rhs(t + d * h, y1, shared, run, f1)
+    der2 = 0.0
+    for i in range(n):
+        sk = atol[i] + rtol[i] * abs(y[i])
+        if sk > 0.0:
+            der2 += ((f1[i] - f0[i]) / sk) ** 2
+    der12 = max(math.sqrt(der2) / h, math.sqrt(dnf))
+    if der12 <= 1e-15:
+        h1 = max(1e-6, h * 1e-3)
+    else:
+        h1 = (0.01 / der12) ** 0.2
+    if not (h1 > 0.0 and math.isfinite(h1)):  # non-finite f(t + h): step control shrinks h
+        h1 = h * 1e-3
+    return d * min(100.0 * h, h1, hmax)
+
+
+@nb.njit(cache=_CACHE, error_model="numpy")
+def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal,
+              max_steps, event_tol, first_step):
+    """Adaptive dopri5 from (t0, y0) to t_end; see the module docstring.
+
+    rtol, atol: scalars or arrays of length n. first_step <= 0: automatic.
+    """
+    n = y0.size
+    ne = terminal.size
+    ns = sample_times.size
+    atol_v = _as_vector(atol, n)
+    rtol_v = _as_vector(rtol, n)
+    samples = np.full((ns, n), np.nan)
+    y = y0.copy()
+    ynew = np.empty(n)
+    ytmp = np.empty(n)
+    k = np.empty((7, n))
+    rc = np.empty((5, n))
+    g_old = np.empty(ne)
+    g_new = np.empty(ne)
+    gtmp = np.empty(ne)
+    fired_j = np.empty(ne, np.int64)
+    fired_s = np.empty(ne, np.int64)
+    fired_t = np.empty(ne)
+    n_logged = ne - ne  # (not a literal 0: literals would specialise _resize once more)
+    ev_index, ev_dir, ev_time, ev_state = _resize(np.empty(0, np.int64), np.empty(0, np.int64),
+                                                  np.empty(0), np.empty((0, n)), n_logged, 16 + n_logged)
+    n_steps = 0
+    n_rej = 0
+    nfev = 0
+    status = 0
+
+    d = 1.0 if t_end >= t0 else -1.0
+    hmax = abs(t_end - t0)
+    t = t0
+    isamp = 0
+    while isamp < ns and (sample_times[isamp] - t0) * d <= 0.0:
+        _copy(samples[isamp], y)
+        isamp += 1
+
+    if hmax > 0.0:
+        rhs(t, y, shared, run, k[0])
+        nfev += 1
+        finite = True
+        for i in range(n):
+            finite = finite and math.isfinite(y[i]) and math.isfinite(k[0, i])
+        if not finite:
+            status = -2
+        else:
+            if ne > 0:
+                events(t, y, shared, run, g_old)
+            if first_step > 0.0:
+                h = d * min(first_step, hmax)
+            else:
+                h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1])
+                nfev += 1
+            facold = 1e-4
+            reject = False
+            while True:
+                if n_steps + n_rej >= max_steps:
+                    status = -1
+                    break
+                if 0.1 * abs(h) <= abs(t) * EPS or not math.isfinite(h):
+                    status = -2
+                    break
+                last = False
+                if (t + 1.01 * h - t_end) * d > 0.0:
+                    h = t_end - t
+                    last = True
+                _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
+                nfev += 6
+                err = 0.0
+                for i in range(n):
+                    sk = atol_v[i] + rtol_v[i] * max(abs(y[i]), abs(ynew[i]))
+                    ei = h * (E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i]
+                              + E6 * k[5, i] + E7 * k[6, i])
+                    if ei != 0.0:  # (atol = 0 and a component identically 0: 0/0)
+                        err += (ei / sk) ** 2
+                    if not (math.isfinite(ynew[i]) and math.isfinite(k[6, i])):
+                        err = np.inf
+                err = math.sqrt(err / n)
+                if not math.isfinite(err):  # non-finite trial state: shrink hard
+                    n_rej += 1
+                    reject = True
+                    h *= FAC_MIN
+                    continue
+                fac11 = err ** EXPO1
+                fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac11 / facold ** BETA / SAFE))
+                hnew = h / fac
+                if err > 1.0:
+                    n_rej += 1
+                    reject = True
+                    h = h / min(1.0 / FAC_MIN, fac11 / SAFE)
+                    continue
+
+                # Accepted step: events, samples, then advance.
+                facold = max(err, 1e-4)
+                n_steps += 1
+                t_new = t_end if last else t + h
+                dense = False
+                stop = False
+                t_stop = t_new
+                if ne > 0:
+                    events(t_new, ynew, shared, run, g_new)
+                    nf = 0
+                    for j in range(ne):
+                        go = g_old[j]
+                        gn = g_new[j]
+                        if go < 0.0 and gn >= 0.0:
+                            s = 1
+                        elif go > 0.0 and gn <= 0.0:
+                            s = -1
+                        else:
+                            continue
+                        if not dense:
+                            _dense(rc, y, ynew, k, h)
+                            dense = True
+                        tr = _locate(events, j, float(s), t, h, t, t_new, s * go, s * gn, rc,
+                                     shared, run, ytmp, gtmp, event_tol)
+                        pos = nf  # insertion sort by (time, terminal last, index)
+                        while pos > 0 and ((fired_t[pos - 1] - tr) * d > 0.0 or (
+                                fired_t[pos - 1] == tr and terminal[fired_j[pos - 1]]
+                                and not terminal[j])):
+                            fired_j[pos] = fired_j[pos - 1]
+                            fired_s[pos] = fired_s[pos - 1]
+                            fired_t[pos] = fired_t[pos - 1]
+                            pos -= 1
+                        fired_j[pos] = j
+                        fired_s[pos] = s
+                        fired_t[pos] = tr
+                        nf += 1
+                    for m in range(nf):
+                        tr = fired_t[m]
+                        if n_logged == ev_time.size:
+                            ev_index, ev_dir, ev_time, ev_state = _resize(
+                                ev_index, ev_dir, ev_time, ev_state, n_logged, 2 * n_logged)
+                        ev_index[n_logged] = fired_j[m]
+                        ev_dir[n_logged] = fired_s[m]
+                        ev_time[n_logged] = tr
+                        if tr == t_new:
+                            _copy(ev_state[n_logged], ynew)
+                        else:
+                            _interp(rc, (tr - t) / h, ev_state[n_logged])
+                        n_logged += 1
+                        if terminal[fired_j[m]]:
+                            stop = True
+                            t_stop = tr
+                            break
+                while isamp < ns and (sample_times[isamp] - t_stop) * d <= 0.0:
+                    ts = sample_times[isamp]
+                    if ts == t_new:
+                        _copy(samples[isamp], ynew)
+                    else:
+                        if not dense:
+                            _dense(rc, y, ynew, k, h)
+                            dense = True
+                        _interp(rc, (ts - t) / h, samples[isamp])
+                    isamp += 1
+                if stop:
+                    status = 1
+                    if t_stop == t_new:
+                        _copy(y, ynew)
+                    else:
+                        _interp(rc, (t_stop - t) / h, ytmp)
+                        _copy(y, ytmp)
+                    t = t_stop
+                    break
+                t = t_new
+                _copy(y, ynew)
+                _copy(k[0], k[6])
+                _copy(g_old, g_new)
+                if last:
+                    status = 0
+                    break
+                if reject:
+                    hnew = d * min(abs(hnew), abs(h))
+                reject = False
+                h = d * min(abs(hnew), hmax)
+    ev_index, ev_dir, ev_time, ev_state = _resize(ev_index, ev_dir, ev_time, ev_state, n_logged,
+                                                  n_logged)
+    return (samples, isamp, status, t, y, ev_index, ev_dir, ev_time, ev_state, n_logged, n_steps,
+            n_rej, nfev)
+
+
+@nb.njit(cache=_CACHE, error_model="numpy")
+def integrate_fixed(rhs, y0, t0, h, n_steps, shared, run, theta):
+    """n_steps fixed dopri5 steps of size h (for order tests).
+
+    Returns (ys (n_steps + 1, n) at t0 + i h, ys_dense (n_steps, n) at
+    t0 + (i + theta) h from the dense output of step i).
+    """
+    n = y0.size
+    ys = np.empty((n_steps + 1, n))
+    yd = np.empty((n_steps, n))
+    k = np.empty((7, n))
+    rc = np.empty((5, n))
+    ytmp = np.empty(n)
+    ynew = np.empty(n)
+    y = y0.copy()
+    _copy(ys[0], y)
+    rhs(t0, y, shared, run, k[0])
+    for m in range(n_steps):
+        _stages(rhs, t0 + m * h, y, h, k, shared, run, ytmp, ynew)
+        _dense(rc, y, ynew, k, h)
+        _interp(rc, theta, yd[m])
+        _copy(ys[m + 1], ynew)
+        _copy(y, ynew)
+        _copy(k[0], k[6])
+    return ys, yd
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _store(i, r, samples, scal_i, t_final, y_final):
+    """Copy the fixed-size results of run i (tuple r from integrate) into the batch arrays."""
+    ns, n = r[0].shape
+    for a in range(ns):
+        for b in range(n):
+            samples[i, a, b] = r[0][a, b]
+    for b in range(n):
+        y_final[i, b] = r[4][b]
+    t_final[i] = r[3]
+    scal_i[i, 0] = r[1]
+    scal_i[i, 1] = r[2]
+    scal_i[i, 2] = r[9]
+    scal_i[i, 3] = r[10]
+    scal_i[i, 4] = r[11]
+    scal_i[i, 5] = r[12]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _batch_out(M, ns, n):
+    """Batch result arrays, and one list per event-log field holding each run's log."""
+    samples = np.empty((M, ns, n))
+    samples.fill(np.nan)
+    ix = [np.empty(0, np.int64) for _ in range(M)]
+    dr = [np.empty(0, np.int64) for _ in range(M)]
+    tm = [np.empty(0) for _ in range(M)]
+    st = [np.empty((0, n)) for _ in range(M)]
+    # scal_i columns: n_filled, status, n_logged, n_steps, n_rejected, n_rhs_evals
+    return samples, np.zeros((M, 6), np.int64), np.empty(M), np.empty((M, n)), ix, dr, tm, st
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st):
+    """Stack the per-run logs into arrays padded to the largest count."""
+    M, n = y_final.shape
+    L = np.int64(0)
+    for i in range(M):
+        L = max(L, scal_i[i, 2])
+    ev_index = np.empty((M, L), np.int64)
+    ev_index.fill(-1)
+    ev_dir = np.zeros((M, L), np.int64)
+    ev_time = np.empty((M, L))
+    ev_time.fill(np.nan)
+    ev_state = np.empty((M, L, n))
+    ev_state.fill(np.nan)
+    for i in range(M):
+        for a in range(ix[i].size):
+            ev_index[i, a] = ix[i][a]
+            ev_dir[i, a] = dr[i][a]
+            ev_time[i, a] = tm[i][a]
+            for b in range(n):
+                ev_state[i, a, b] = st[i][a, b]
+    s = scal_i.T.copy()
+    return (samples, s[0], s[1], t_final, y_final, ev_index, ev_dir, ev_time, ev_state, s[2], s[3],
+            s[4], s[5])
+
+
+@nb.njit(parallel=True, cache=_CACHE, error_model="numpy")
+def integrate_batch(rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                    max_steps, event_tol, first_step=0.0):
+    """:func:`integrate` for each row of y0s (M, n) and runs (M, k), in parallel (prange).
+
+    Returns the tuple of :func:`integrate` with a leading run axis on every
+    entry: samples (M, n_samples, n), n_filled (M,), status (M,), t_final (M,),
+    y_final (M, n), ev_index/ev_dir/ev_time (M, L), ev_state (M, L, n),
+    n_logged (M,), n_steps, n_rejected, n_rhs_evals (M,), with
+    L = max(n_logged): run i's log is ``[i, :n_logged[i]]``, the padding is
+    -1 / 0 / NaN / NaN.
+    """
+    M, n = y0s.shape
+    samples, scal_i, t_final, y_final, ix, dr, tm, st = _batch_out(M, sample_times.size, n)
+    for i in nb.prange(M):
+        r = integrate(rhs, events, y0s[i], t0, t_end, shared, runs[i], sample_times, rtol, atol,
+                      terminal, max_steps, event_tol, first_step)
+        _store(np.int64(i), r, samples, scal_i, t_final, y_final)
+        ix[i] = r[5]  # each iteration writes its own list slot only
+        dr[i] = r[6]
+        tm[i] = r[7]
+        st[i] = r[8]
+    return _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
+
+
+# ---------------------------------------------------------------- Python API
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Result of :func:`solve` (arrays as returned by :func:`integrate`).
+
+    ``y_samples[:n_filled]`` are the states at ``t_samples[:n_filled]``; the
+    rest are NaN. ``events`` hold one row per logged event, in time order.
+    """
+
+    t_samples: np.ndarray
+    y_samples: np.ndarray
+    n_filled: int
+    status: int
+    t: float
+    y: np.ndarray
+    event_index: np.ndarray
+    event_direction: np.ndarray
+    event_time: np.ndarray
+    event_state: np.ndarray
+    n_steps: int
+    n_rejected: int
+    n_rhs_evals: int
+
+    @property
+    def success(self) -> bool:
+        """True when t_end or a terminal event was reached."""
+        return self.status >= 0
+
+    @property
+    def message(self) -> str:
+        return STATUS[self.status]
+
+
+def solve(rhs, y0, t_span, *, shared=(), run=None, events=None, terminal=None, sample_times=None,
+          rtol=1e-8, atol=1e-10, max_steps=1_000_000, event_tol=1e-12, first_step=0.0) -> Solution:
+    """Validated front end of :func:`integrate` (see the module docstring).
+
+    ``y0`` (n,), ``t_span = (t0, t_end)``; ``run`` per-run parameter array
+    (default empty); ``events`` an event function, then ``terminal`` (one flag
+    per event, which also gives the number of events) is required.
+    """
+    y0 = np.ascontiguousarray(y0, dtype=np.float64)
+    if y0.ndim != 1 or y0.size == 0 or not np.all(np.isfinite(y0)):
+        raise ValueError("y0 must be a non-empty finite 1-D array")
+    t0, t_end = (float(v) for v in t_span)
+    if not (math.isfinite(t0) and math.isfinite(t_end)):
+        raise ValueError("t_span must be finite")
+    run = np.zeros(0) if run is None else np.ascontiguousarray(run, dtype=np.float64).ravel()
+    rtol_a = np.asarray(rtol, dtype=np.float64)
+    atol_a = np.asarray(atol, dtype=np.float64)
+    for name, v in (("rtol", rtol_a), ("atol", atol_a)):
+        if v.ndim > 1 or (v.ndim == 1 and v.size != y0.size):
+            raise ValueError(f"{name} must be a scalar or have the length of y0")
+        if not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ValueError(f"{name} must be finite and >= 0")
+    if np.any(rtol_a <= 0):
+        raise ValueError("rtol must be > 0")
+    rtol_c = float(rtol_a) if rtol_a.ndim == 0 else np.ascontiguousarray(rtol_a)
+    atol_c = float(atol_a) if atol_a.ndim == 0 else np.ascontiguousarray(atol_a)
+    if events is None:
+        if terminal is not None and len(terminal) != 0:
+            raise ValueError("terminal given without events")
+        events = no_events
+        terminal = np.zeros(0, dtype=np.bool_)
+    else:
+        if terminal is None:
+            raise ValueError("terminal (one flag per event) is required with events")
+        terminal = np.ascontiguousarray(terminal, dtype=np.bool_).ravel()
+    direction = 1.0 if t_end >= t0 else -1.0
+    ts = np.zeros(0) if sample_times is None else np.ascontiguousarray(sample_times, dtype=np.float64).ravel()
+    if ts.size:
+        if not np.all(np.isfinite(ts)) or np.any(np.diff(ts) * direction < 0):
+            raise ValueError("sample_times must be finite and sorted in the direction of integration")
+        if (ts[0] - t0) * direction < 0 or (ts[-1] - t_end) * direction > 0:
+            raise ValueError("sample_times must lie within t_span")
+    if int(max_steps) < 1 or not event_tol > 0 or not math.isfinite(first_step):
+        raise ValueError("need max_steps >= 1, event_tol > 0 and a finite first_step")
+    r = integrate(rhs, events, y0, t0, t_end, shared, run, ts, rtol_c, atol_c, terminal,
+                  int(max_steps), float(event_tol), float(first_step))
+    return Solution(ts, r[0], int(r[1]), int(r[2]), float(r[3]), r[4], r[5], r[6], r[7], r[8],
+                    int(r[10]), int(r[11]), int(r[12]))
