@@ -259,3 +259,15 @@ def test_hot_path_slope_equals_the_height_gradient(membrane):
         _, gx, gy = greens.lone_height(x, y, 0.165, 0.05, sheet)
         sx, sy = greens.lone_slope(x, y, 0.165, 0.05, sheet)
         assert (sx, sy) == pytest.approx((gx, gy), rel=1e-13, abs=1e-16)
+
+
+def test_disc_green_on_the_annulus_is_the_papers_model():
+    """green="disc": bare annulus (eq. freeSln) plus the disc's image charges
+    (eq. analSlnMem), the model the paper integrates."""
+    paper = Membrane.preset("paper-D13.9", green="disc")
+    positions = np.array([polar(0.6, 0.0), polar(0.4, 1.0)])
+    z = paper.vehicle_heights(positions, 0.165, 0.05)
+    disc_loads = DISC.vehicle_heights(positions, 0.165, 0.05) - DISC.bare_height(*positions.T)
+    np.testing.assert_allclose(z, paper.bare_height(*positions.T) + disc_loads, atol=1e-15)
+    with pytest.raises(ValueError, match="green"):
+        Membrane.preset("paper-D13.9", green="annulus")

@@ -63,6 +63,7 @@ MEMBRANE_KEYS = {
     "areal_density": (NUMBER, _positive, "a number > 0 (kg/m^2)"),
     "cap_radius": (NUMBER, _nonneg, "a number >= 0 (m)"),
     "depression": (NUMBER, _nonneg, "a number >= 0 (m)"),
+    "green": (str, lambda v: v in ("exact", "disc"), "'exact' or 'disc' (the paper's model)"),
 }
 VEHICLE_KEYS = {
     "name": (str, lambda v: v != "", "a non-empty string"),

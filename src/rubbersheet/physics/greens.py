@@ -46,11 +46,13 @@ def image_terms(q: float) -> int:
     return max(1, math.ceil((math.log(_TRUNCATION) / math.log(q) + 1.0) / 2.0))
 
 
-def sheet_array(radius, lam, areal_density, cap_radius, depression) -> np.ndarray:
+def sheet_array(radius, lam, areal_density, cap_radius, depression, disc_images=False) -> np.ndarray:
     """Pack validated membrane parameters (SI units) for the compiled core.
 
     ``C_LOG`` is the coefficient of ``log(r/R)`` in the bare shape (paper S8.1,
     eq. freeSln, constant C1); ``LOG_Q1`` is ``log Q(1)`` for the self term.
+    ``disc_images``: load the sheet through the disc's Green's function even
+    with a cap (the paper's model, eq. analSlnMem): no cap images.
     """
     q = cap_radius / radius
     sheet = np.zeros(SHEET_SIZE)
@@ -58,8 +60,8 @@ def sheet_array(radius, lam, areal_density, cap_radius, depression) -> np.ndarra
     if q > 0.0:
         sag = (radius**2 - cap_radius**2) / (4.0 * lam)
         sheet[C_LOG] = (depression - sag) / math.log(radius / cap_radius)
-        sheet[INV_LOG_Q] = 1.0 / math.log(q)
-    n = image_terms(q)
+        sheet[INV_LOG_Q] = 0.0 if disc_images else 1.0 / math.log(q)
+    n = 0 if disc_images else image_terms(q)
     sheet[N_TERMS] = n
     sheet[LOG_Q1] = 2.0 * sum(math.log1p(-(q ** (2 * k))) for k in range(1, n + 1))
     return sheet

@@ -67,6 +67,13 @@ class Membrane:
         Radius R0 of the rigid central cap (m); 0 for a sheet without one.
     depression : float
         Depth D of the cap below the frame (m); 0 without a cap.
+    green : {"exact", "disc"}
+        Green's function through which the vehicles load the sheet. "exact"
+        (default): that of the actual domain, the annulus when there is a
+        cap, so the cap pins the vehicles' dents. "disc": the disc's image
+        charges even with a cap, the paper's model (eq. analSlnMem on top of
+        the bare shape of eq. freeSln); then the heights are not the rim mean
+        of a solution with the cap, and ``fem`` does not reproduce them.
     """
 
     radius: float
@@ -74,10 +81,13 @@ class Membrane:
     areal_density: float
     cap_radius: float = 0.0
     depression: float = 0.0
+    green: str = "exact"
 
     def __post_init__(self):
+        _require("green", self.green, self.green in ("exact", "disc"), "'exact' or 'disc'")
         for field in dataclasses.fields(self):
-            object.__setattr__(self, field.name, _finite(field.name, getattr(self, field.name)))
+            if field.name != "green":
+                object.__setattr__(self, field.name, _finite(field.name, getattr(self, field.name)))
         for name in ("radius", "lam", "areal_density"):
             value = getattr(self, name)
             _require(name, value, value > 0, "must be > 0")
@@ -88,7 +98,7 @@ class Membrane:
                      "must be 0 without a cap (set cap_radius > 0)")
         object.__setattr__(self, "_sheet",
                            greens.sheet_array(self.radius, self.lam, self.areal_density,
-                                              self.cap_radius, self.depression))
+                                              self.cap_radius, self.depression, self.green == "disc"))
 
     # -- construction -------------------------------------------------------
     @classmethod
