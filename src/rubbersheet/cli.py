@@ -169,3 +169,6 @@ def demo(
 
 def main():  # pragma: no cover - console entry point
     sys.exit(app())
+
+
+from . import commands_report  # noqa: E402,F401  (registers reproduce)

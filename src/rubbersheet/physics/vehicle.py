@@ -13,8 +13,10 @@ GRAVITY = 9.80665  # m/s^2
 VEHICLE_PRESETS: dict[str, dict[str, float]] = {
     # The heavy car: 165 g, R_v = 5 cm, L_c = 1 cm, so C = 0.074 (paper S1).
     "paper-heavy": dict(mass=0.165, radius=0.05, com_offset=0.01, lateral_offset=0.0),
-    # The light car: 45 g, diameter 7.5-8 cm (paper Fig. prograde, Materials).
-    "paper-light": dict(mass=0.045, radius=0.04, com_offset=0.01, lateral_offset=0.0),
+    # The light car: 45 g, R_v = 4 cm (paper Fig. prograde). The paper does not
+    # give its L_c; 5 mm (C = 0.030) puts its circular orbit on the D = 17 cm
+    # sheet at r = 0.2 m, where the paper started it (docs/dynamics.md).
+    "paper-light": dict(mass=0.045, radius=0.04, com_offset=0.005, lateral_offset=0.0),
 }
 
 

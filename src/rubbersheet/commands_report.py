@@ -1,0 +1,32 @@
+"""``rubbersheet reproduce``: build the report of the paper's results."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from .cli import app, err, out, reports_bad_input
+
+FULL_MINUTES = 15
+QUICK_MINUTES = 3
+
+
+@app.command()
+@reports_bad_input
+def reproduce(
+    output: Path = typer.Option(Path("rubbersheet-report"), "-o", "--output", help="output directory"),
+    quick: bool = typer.Option(False, "--quick", help="lower resolution, a few minutes"),
+):
+    """Build a self-contained HTML report of every figure and number of the paper."""
+    from .report import SECTIONS, build
+
+    minutes = QUICK_MINUTES if quick else FULL_MINUTES
+    err.print(f"building {len(SECTIONS)} sections; this takes about {minutes} minutes on 2 cores")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=err) as bar:
+        task = bar.add_task("report", total=len(SECTIONS))
+        index = build(output, quick, lambda done, total, title: bar.update(task, completed=done,
+                                                                           description=title[:40]))
+    out.print(f"report: {index}", highlight=False)

@@ -1,0 +1,110 @@
+"""A self-contained HTML report: one index.html with its images beside it."""
+
+from __future__ import annotations
+
+import dataclasses
+import html
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+AGREEMENT = ("agrees", "differs", "input", "new")
+
+STYLE = """
+body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em;
+       color: #222; line-height: 1.45; }
+h1 { font-size: 1.7em; } h2 { margin-top: 2.2em; border-bottom: 1px solid #ccc; }
+figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { font-size: 0.92em; color: #444; }
+table { border-collapse: collapse; width: 100%; font-size: 0.92em; margin: 0.8em 0; }
+th, td { border: 1px solid #ccc; padding: 0.35em 0.5em; text-align: left; vertical-align: top; }
+th { background: #f3f3f3; }
+td.agrees { background: #e6f4e6; } td.differs { background: #fbe9e7; }
+td.input { background: #eef2fb; } td.new { background: #fff8e1; }
+.note { font-size: 0.92em; background: #fafafa; border-left: 3px solid #999; padding: 0.5em 0.8em; }
+nav ol { columns: 2; font-size: 0.95em; }
+"""
+
+
+@dataclasses.dataclass
+class Row:
+    """One comparison: what the paper reports and what rubbersheet gives."""
+
+    quantity: str
+    paper: str
+    ours: str
+    agreement: str
+    comment: str = ""
+
+    def __post_init__(self):
+        if self.agreement not in AGREEMENT:
+            raise ValueError(f"agreement = {self.agreement!r} is not allowed: one of {AGREEMENT}")
+        for name in ("quantity", "paper", "ours"):
+            if not str(getattr(self, name)).strip():
+                raise ValueError(f"Row.{name} is empty for {self.quantity!r}: every cell needs a value")
+
+
+@dataclasses.dataclass
+class Section:
+    key: str
+    title: str
+    reference: str
+    caption: str
+    figures: list
+    rows: list
+    notes: str = ""
+    seconds: float = 0.0
+
+
+def _row_html(row: Row) -> str:
+    cells = [html.escape(row.quantity), html.escape(row.paper), html.escape(row.ours)]
+    comment = f"<br><small>{html.escape(row.comment)}</small>" if row.comment else ""
+    return ("<tr>" + "".join(f"<td>{c}</td>" for c in cells)
+            + f'<td class="{row.agreement}">{row.agreement}{comment}</td></tr>')
+
+
+def _section_html(section: Section) -> str:
+    figures = "".join(
+        f'<figure><img src="{html.escape(f)}" alt="{html.escape(section.title)}"></figure>'
+        for f in section.figures)
+    rows = "".join(_row_html(r) for r in section.rows)
+    notes = f'<p class="note">{html.escape(section.notes)}</p>' if section.notes else ""
+    return (f'<section id="{section.key}"><h2>{html.escape(section.title)}</h2>'
+            f"<p><em>Paper: {html.escape(section.reference)}</em></p>{figures}"
+            f"<figcaption>{html.escape(section.caption)}</figcaption>"
+            "<table><thead><tr><th>quantity</th><th>the paper reports</th><th>rubbersheet gives</th>"
+            f"<th>agreement</th></tr></thead><tbody>{rows}</tbody></table>{notes}</section>")
+
+
+def render(sections, title: str, preamble: str, footer: str) -> str:
+    toc = "".join(f'<li><a href="#{s.key}">{html.escape(s.title)}</a></li>' for s in sections)
+    body = "".join(_section_html(s) for s in sections)
+    return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
+            f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>"
+            f"<h1>{html.escape(title)}</h1><p>{preamble}</p><nav><ol>{toc}</ol></nav>{body}"
+            f"<footer><p><small>{footer}</small></p></footer></body></html>")
+
+
+class ReportDir:
+    """Build the report in a temporary directory beside ``target`` and move
+    it into place only when complete."""
+
+    def __init__(self, target):
+        self.target = Path(target)
+        self.target.parent.mkdir(parents=True, exist_ok=True)
+        self.path = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.", suffix=".part",
+                                          dir=self.target.parent))
+
+    def commit(self):
+        if self.target.exists():
+            old = self.target.with_name(f".{self.target.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(self.target, old)
+            os.replace(self.path, self.target)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(self.path, self.target)
+
+    def discard(self):
+        shutil.rmtree(self.path, ignore_errors=True)

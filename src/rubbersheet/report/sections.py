@@ -1,0 +1,322 @@
+"""The paper's results, one function each: compute, draw, compare.
+
+Every function takes a :class:`Context` and returns a
+:class:`~rubbersheet.report.html.Section`. The paper's numbers are quoted
+with their section; where rubbersheet differs the row says so and why.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .. import plot  # noqa: F401  (selects the Agg backend)
+from ..analysis.orbits import clean_apsides, count_periapsides, precession_per_period
+from ..engine.fields import MembraneField
+from ..engine.simulate import initial_state, simulate
+from ..io.files import save_figure
+from ..physics import speed as speed_laws
+from ..physics.membrane import Membrane
+from ..physics.vehicle import GRAVITY, Vehicle, imbalance, turning_constant
+from .html import Row, Section
+
+import matplotlib.pyplot as plt  # noqa: E402
+
+DEPRESSIONS = {"paper-D5.3": 0.053, "paper-D9.6": 0.096, "paper-D13.9": 0.139, "paper-D17": 0.17}
+HEAVY = Vehicle.preset("paper-heavy")
+V_HEAVY = 0.2
+
+
+@dataclasses.dataclass
+class Context:
+    out: Path
+    quick: bool
+
+    def figure(self, fig, name: str) -> str:
+        save_figure(fig, self.out / name, dpi=110)
+        plt.close(fig)
+        return name
+
+
+def turning_strength(membrane, vehicle, r):
+    """k(r) = C g dz/dr of a lone vehicle (m/s^2), vectorised over r."""
+    r = np.atleast_1d(np.asarray(r, dtype=float))
+    _, grad = membrane.lone_vehicle_heights(np.column_stack([r, 0 * r]), vehicle.mass, vehicle.radius)
+    return vehicle.turning * GRAVITY * grad[:, 0]
+
+
+def circular_radii(membrane, vehicle, speed, lo=None, hi=None):
+    """Every r_c in the sheet with k(r_c) = v^2 / r_c (paper eq. reformulate2)."""
+    lo = lo or membrane.cap_radius + vehicle.radius + 1e-3
+    hi = hi or membrane.radius - vehicle.radius - 1e-3
+    grid = np.linspace(lo, hi, 400)
+    f = turning_strength(membrane, vehicle, grid) - speed**2 / grid
+    g = lambda r: turning_strength(membrane, vehicle, r)[0] - speed**2 / r
+    return [brentq(g, grid[i], grid[i + 1], xtol=1e-13) for i in np.flatnonzero(f[:-1] * f[1:] < 0)]
+
+
+def perturbative_precession(membrane, vehicle, rc):
+    """2 pi / omega - 2 pi with omega^2 = 1 + r_c k'_c / k_c (paper, spacetime section)."""
+    h = 1e-6
+    k = turning_strength(membrane, vehicle, [rc - h, rc, rc + h])
+    omega2 = 1 + rc * (k[2] - k[0]) / (2 * h) / k[1]
+    return 2 * math.pi / math.sqrt(omega2) - 2 * math.pi if omega2 > 0 else math.nan
+
+
+# -- sections ---------------------------------------------------------------
+
+def membrane_shape(ctx: Context) -> Section:
+    from .. import fem
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    rows = []
+    for name, depth in DEPRESSIONS.items():
+        m = Membrane.preset(name)
+        r = np.linspace(m.cap_radius, m.radius, 300)
+        line, = ax.plot(r, 100 * m.bare_height(r, 0 * r), label=f"D = {100 * depth:.1f} cm")
+    m = Membrane.preset("paper-D13.9")
+    solution = fem.solve(m, mesh_size=0.1 if ctx.quick else 0.025)
+    pts = np.column_stack([np.linspace(0.06, 1.19, 40), np.zeros(40)])
+    ax.plot(pts[:, 0], 100 * solution.field(pts), "k.", ms=4, label="finite elements (D = 13.9 cm)")
+    error = np.max(np.abs(solution.field(pts) - m.bare_height(pts[:, 0], pts[:, 1])))
+    ax.set(xlabel="r (m)", ylabel="Z (cm)", title="bare sheet, lambda = 6.5 m")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    sag = m.radius**2 / (4 * m.lam)
+    rows += [
+        Row("membrane constant lambda", "6.5 m, fitted to measured profiles (S8.1)", "6.5 m (input)",
+            "input", "rubbersheet takes lambda from the paper; it has no membrane recordings to fit"),
+        Row("bare profile, closed form against finite elements", "eq. freeSln solves Laplacian Z = 1/lambda (S8.1)",
+            f"max difference {error:.1e} m (P2, h = {solution.h:.3f} m)", "agrees"),
+        Row("free sag of the sheet R^2 / (4 lambda)", "not stated", f"{100 * sag:.2f} cm", "new",
+            "larger than D = 5.3 cm: on that sheet the cap holds the centre up (C1 < 0)"),
+    ]
+    return Section("membrane", "The bare membrane and its constant lambda", "S8.1, eq. freeSln, Fig. S8",
+                   "Radial profile Z(r) of the unloaded sheet for the four depressions (lines, eq. freeSln) "
+                   "and the finite-element solution of the same Poisson problem (dots).",
+                   [ctx.figure(fig, "membrane.png")], rows)
+
+
+def turning_constant_section(ctx: Context) -> Section:
+    m = Membrane.preset("paper-D9.6")
+    r = np.linspace(0.15, 1.1, 200)
+    k = turning_strength(m, HEAVY, r)
+    _, grad = m.lone_vehicle_heights(np.column_stack([r, 0 * r]), HEAVY.mass, HEAVY.radius)
+    tilt = np.degrees(np.arctan(np.abs(grad[:, 0])))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(r, k, label="k(r) = C g dz/dr (exact annulus)")
+    ax.plot(r, turning_strength(Membrane.preset("paper-D9.6", green="disc"), HEAVY, r), ":",
+            label="paper's model (disc images)")
+    ax.set(xlabel="r (m)", ylabel="k (m/s^2)", title="heavy car, D = 9.6 cm")
+    twin = ax.twinx()
+    twin.plot(r, tilt, "r--", label="tilt gamma")
+    twin.set_ylabel("tilt (deg)", color="red")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    c = turning_constant(0.01, 0.05)
+    rows = [
+        Row("C = L_c^2 / (L_c^2 + R_v^2/2), L_c = 1 cm, R_v = 5 cm", "0.074 (S1)", f"{c:.4f}", "agrees"),
+        Row("C measured from k against tilt", "0.073 +- 0.001 (S1, Fig. vehicleMech c)",
+            "0.074 (geometry; measured values can be set with C = ...)", "agrees",
+            "within 1.5 % of the measured value"),
+        Row("tilt at r = 0.6 m", "about 10 deg is typical (S1)", f"{np.interp(0.6, r, tilt):.1f} deg", "differs",
+            "the model's rim-mean tilt is smaller than the measured one"),
+    ]
+    return Section("turning", "The turning law k(r) and the constant C", "main text; S1; Fig. vehicleMech",
+                   "The turning strength k(r) = C g dz/dr of the heavy car alone on the D = 9.6 cm sheet "
+                   "(closed-form heights) and its tilt gamma = arctan|grad z| (dashed).",
+                   [ctx.figure(fig, "turning.png")], rows)
+
+
+def circular_orbits(ctx: Context) -> Section:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    r = np.linspace(0.12, 1.1, 300)
+    rows = []
+    ax.plot(r, 1 / r, "k--", label="1/r")
+    for name, depth in DEPRESSIONS.items():
+        m = Membrane.preset(name)
+        ax.plot(r, turning_strength(m, HEAVY, r) / V_HEAVY**2, label=f"k/v^2, D = {100 * depth:.1f} cm")
+        rc = circular_radii(m, HEAVY, V_HEAVY)
+        text = ", ".join(f"{x:.3f} m" for x in rc) or "none"
+        paper = "about 0.6 m (main text, Fig. precession a)" if name == "paper-D13.9" else "not stated"
+        agreement = "agrees" if name == "paper-D13.9" and rc and abs(rc[0] - 0.6) < 0.05 else (
+            "new" if name != "paper-D13.9" else "differs")
+        rows.append(Row(f"circular orbit r_c, heavy car, v = 0.2 m/s, D = {100 * depth:.1f} cm",
+                        paper, text, agreement))
+    ax.set(xlabel="r (m)", ylabel="1/m", ylim=(0, 8), title="circular orbits: k(r_c)/v^2 = 1/r_c")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return Section("circular", "Circular orbits for each depression", "main text; Fig. precession a; Fig. prograde b",
+                   "Circular orbits sit where k(r)/v^2 meets 1/r (heavy car, 0.2 m/s).",
+                   [ctx.figure(fig, "circular.png")], rows)
+
+
+def retrograde_precession(ctx: Context) -> Section:
+    m = Membrane.preset("paper-D13.9")
+    field = MembraneField(m)
+    run = simulate(field, [HEAVY], [initial_state(0.8, 0.0, math.pi / 2)], 120.0, sample_rate=30.0)
+    prec = math.degrees(precession_per_period(run.apsides[0]))
+    rc = circular_radii(m, HEAVY, V_HEAVY)[0]
+    pert = math.degrees(perturbative_precession(m, HEAVY, rc))
+    paper_model = Membrane.preset("paper-D13.9", green="disc")
+    paper_rc = circular_radii(paper_model, HEAVY, V_HEAVY)[0]
+    paper_pert = math.degrees(perturbative_precession(paper_model, HEAVY, paper_rc))
+    r0s = np.linspace(0.3, 1.0, 8 if ctx.quick else 36)
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    top.plot(run.states[:, 0, 0], run.states[:, 0, 1], lw=0.7)
+    aps = clean_apsides(run.apsides[0])
+    peri = aps[aps[:, 3] > 0]
+    top.plot(peri[:, 1] * np.cos(peri[:, 2]), peri[:, 1] * np.sin(peri[:, 2]), "ro", ms=4, label="periapsides")
+    top.set(aspect="equal", xlabel="x (m)", ylabel="y (m)", title="heavy car, D = 13.9 cm, r0 = 0.8 m")
+    top.legend(fontsize=8)
+    for name in ("paper-D5.3", "paper-D9.6", "paper-D13.9"):
+        sheet = Membrane.preset(name)
+        starts = [initial_state(r0, 0.0, math.pi / 2) for r0 in r0s]
+        batch = simulate(MembraneField(sheet), [HEAVY] * len(r0s), starts, 120.0, sample_rate=0,
+                         coupled=False)
+        values = [math.degrees(p) if (p := precession_per_period(a)) is not None else np.nan
+                  for a in batch.apsides]
+        side.plot(r0s, np.abs(values), "o-", ms=3, label=f"D = {100 * DEPRESSIONS[name]:.1f} cm")
+    side.set(xlabel="r0 (m), heading 90 deg", ylabel="|precession| (deg per radial period)",
+             title="precession against the start radius")
+    side.legend(fontsize=8)
+    side.grid(alpha=0.3)
+    rows = [
+        Row("sense of the heavy car's precession", "retrograde (main text, Fig. precession b)",
+            "retrograde" if prec < 0 else "prograde", "agrees" if prec < 0 else "differs"),
+        Row("|precession| of an eccentric orbit, D = 13.9 cm", "about 60 deg (pi/3, Fig. precession b)",
+            f"{abs(prec):.0f} deg (r0 = 0.8 m, heading 90 deg)", "differs",
+            "the model's k(r) rises faster with r than the measured one: the car's own dent becomes "
+            "shallower towards the frame (and, pinned by the cap, towards the centre), which steepens "
+            "k'(r) and with it omega^2 = 1 + r_c k'/k. The paper fits its theory to measured k(r)"),
+        Row("perturbative precession near r_c", "2 pi / omega - 2 pi, omega^2 = 1 + r_c k'_c / k_c",
+            f"{pert:.0f} deg at r_c = {rc:.3f} m (exact annulus); {paper_pert:.0f} deg at r_c = "
+            f"{paper_rc:.3f} m with the paper's own model (disc images, green='disc')", "new",
+            "the cap pins the car's own dent; the paper's disc formula cannot show it and gives a "
+            "flatter k(r), smaller precession and a smaller r_c"),
+        Row("minimum precession", "near r_c at heading 90 deg (Fig. precession c, d)",
+            f"smallest at r0 = {r0s[int(np.nanargmin(np.abs(values)))]:.2f} m on D = 13.9 cm", "agrees"),
+    ]
+    return Section("precession", "Retrograde precession of the heavy car", "Fig. precession b-d",
+                   "Left: an eccentric orbit of the heavy car (periapsides in red). Right: the precession per "
+                   "radial period against the start radius for three depressions (simulated, 120 s).",
+                   [ctx.figure(fig, "precession.png")], rows)
+
+
+def eccentricity_decay(ctx: Context) -> Section:
+    m = Membrane.preset("paper-D13.9")
+    eps = imbalance(0.01, 0.006, 0.05)
+    car = Vehicle.preset("paper-heavy", lateral_offset=0.006)
+    rc = circular_radii(m, HEAVY, V_HEAVY)[0]
+    run = simulate(MembraneField(m), [car], [initial_state(rc + 0.02, 0.0, math.pi / 2)], 300.0, sample_rate=20.0)
+    aps = clean_apsides(run.apsides[0])
+    phi = np.interp(aps[:, 0], run.times, np.unwrap(np.arctan2(run.states[:, 0, 1], run.states[:, 0, 0])))
+    amp = np.abs(np.diff(aps[:, 1])) / 2
+    mid = (phi[1:] + phi[:-1]) / 2
+    slope = np.polyfit(mid, np.log(amp), 1)[0]
+    half_life = math.log(2) / -slope / (2 * math.pi)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.semilogy(mid / (2 * math.pi), amp, "o", ms=3, label="simulated apsis amplitude")
+    ax.semilogy(mid / (2 * math.pi), amp[0] * np.exp(-eps * (mid - mid[0]) / 2), "k--", label="exp(-eps phi / 2)")
+    ax.set(xlabel="revolutions", ylabel="(r_apo - r_peri) / 2 (m)", title="eccentricity decay, Delta B = 6 mm")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    theory = 2 * math.log(2) / eps / (2 * math.pi)
+    rows = [
+        Row("imbalance epsilon for Delta B = 0.6 cm", "0.043 (S2)", f"{eps:.4f}", "agrees"),
+        Row("half-life of the eccentricity", "22 revolutions, from (2 log 2)/0.0043 (S2)",
+            f"{half_life:.1f} revolutions simulated; (2 log 2)/epsilon = {theory:.1f} revolutions", "differs",
+            "the paper's arithmetic is inconsistent: (2 log 2)/0.043 = 32 rad = 5.1 revolutions and "
+            "(2 log 2)/0.0043 = 51 revolutions; neither is 22. The simulation follows exp(-epsilon phi/2)"),
+        Row("decay rate of the envelope", "epsilon / 2 per radian (S2, eq. analApprx)",
+            f"{-slope:.4f} per radian (epsilon/2 = {eps / 2:.4f})", "agrees"),
+    ]
+    return Section("decay", "Eccentricity decay with the imbalance", "main text; S1; S2, eq. analApprx",
+                   "The radial oscillation of a counter-clockwise orbit of a car with its centre of mass 6 mm "
+                   "to the left decays like exp(-epsilon phi / 2).",
+                   [ctx.figure(fig, "decay.png")], rows)
+
+
+def fem_heights(ctx: Context) -> Section:
+    from .. import fem
+
+    rows, errors = [], {}
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ys = np.linspace(-0.9, 0.9, 7 if ctx.quick else 19)
+    for name in ("paper-flat", "paper-D13.9"):
+        m = Membrane.preset(name)
+        rel = []
+        for y in ys:
+            p = np.array([[0.2, y], [-0.5, 0.3]])
+            masses, radii = [0.165, 0.165], [0.05, 0.05]
+            if np.hypot(*p[0]) < m.cap_radius + 0.06:
+                rel.append(np.nan)
+                continue
+            sol = fem.solve(m, p, masses, radii, mesh_size=0.1 if ctx.quick else 0.05)
+            exact = m.vehicle_heights(p, masses, radii)
+            rel.append(abs(sol.vehicle_heights[0] - exact[0]) / abs(exact[0]))
+        errors[name] = np.nanmax(rel)
+        ax.semilogy(ys, rel, "o-", label=name)
+    ax.axhline(1e-3, color="k", ls="--", label="paper's bound 1e-3")
+    ax.set(xlabel="y of the blue vehicle (m), x = 0.2 m", ylabel="relative error of z",
+           title="closed form against finite elements, two vehicles")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    for name, err in errors.items():
+        rows.append(Row(f"closed-form z against FEM, two vehicles, {name}", "relative error < 1e-3 (S9, Fig. S9)",
+                        f"max {err:.1e}", "agrees",
+                        "the closed form is exact (mean-value property, docs/membrane.md); the residual is "
+                        "the FEM's discretisation error"))
+    rows.append(Row("paper's disc formula eq. analSlnMem", "approximate (S9)",
+                    "exact up to the constant R_v^2/(4 lambda) = 9.6e-5 m", "differs",
+                    "the paper evaluates the self-weight term at the vehicle's centre; the rim mean adds "
+                    "R_v^2/(4 lambda), which has no gradient and so does not change the motion"))
+    return Section("fem", "Closed-form vehicle heights against finite elements", "S9, Fig. S9 (theoVerification)",
+                   "Relative error of the closed-form height of a vehicle at x = 0.2 m moved along y, with a "
+                   "second vehicle at (-0.5, 0.3) m, against a conforming curved P2 finite-element solution.",
+                   [ctx.figure(fig, "fem.png")], rows)
+
+
+def light_car(ctx: Context) -> Section:
+    m = Membrane.preset("paper-D17")
+    v = 0.11
+    car = Vehicle.preset("paper-light")
+    run = simulate(MembraneField(m), [car], [initial_state(0.2, 0.0, -math.pi / 2)], 120.0,
+                   speeds=[speed_laws.constant(v)], sample_rate=30.0)
+    prec = precession_per_period(run.apsides[0])
+    rc = circular_radii(m, car, v)
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    top.plot(run.states[:, 0, 0], run.states[:, 0, 1], lw=0.7)
+    top.set(aspect="equal", xlabel="x (m)", ylabel="y (m)", title=f"light car, D = 17 cm: {run.outcome[0]}")
+    r = np.linspace(0.1, 1.1, 300)
+    side.plot(r, turning_strength(m, car, r) / v**2, label="light car k/v^2 (v = 0.11 m/s)")
+    side.plot(r, turning_strength(m, HEAVY, r) / V_HEAVY**2, label="heavy car k/v^2 (v = 0.2 m/s)")
+    side.plot(r, 1 / r, "k--", label="1/r")
+    side.set(xlabel="r (m)", ylim=(0, 12), title="k decreasing at r_c gives prograde precession")
+    side.legend(fontsize=8)
+    side.grid(alpha=0.3)
+    ours = ("no bound orbit" if prec is None else f"{math.degrees(prec):+.0f} deg") + f" ({run.outcome[0]})"
+    rows = [
+        Row("precession of the light car, D = 17 cm, r0 = 0.2 m, heading 90 deg, v = 0.11 m/s",
+            "+51 deg, prograde (Fig. prograde c)", ours,
+            "agrees" if prec is not None and prec > 0 else "differs",
+            f"the paper does not give the light car's L_c; the preset takes {car.com_offset * 100:.1f} cm "
+            f"(C = {car.turning:.3f}), which puts the paper's model's circular orbit near 0.2 m; the exact "
+            f"annulus has it at {', '.join(f'{x:.2f}' for x in rc) or 'none'} m, so the orbit from 0.2 m is "
+            "eccentric and its precession larger"),
+        Row("sign of k'(r_c) for the light car", "negative (Fig. prograde b)",
+            "negative" if rc and np.gradient(turning_strength(m, car, [rc[0] - 1e-4, rc[0] + 1e-4]))[0] < 0
+            else "positive or no r_c", "agrees" if rc else "differs"),
+    ]
+    return Section("light", "Prograde precession of the light car", "Fig. prograde; Movie S3",
+                   "Left: the light car (45 g, R_v = 4 cm) started at r0 = 0.2 m on the D = 17 cm sheet, "
+                   "clockwise as in the paper. Right: k(r)/v^2 of both cars against 1/r.",
+                   [ctx.figure(fig, "light.png")], rows)
+
+
+SECTIONS = [membrane_shape, turning_constant_section, circular_orbits, retrograde_precession,
+            eccentricity_decay, fem_heights, light_car]

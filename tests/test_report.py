@@ -1,0 +1,59 @@
+"""The report builds (quick mode) and renders in a real browser."""
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from rubbersheet.cli import app
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARTIFACTS = Path(os.environ.get("RUBBERSHEET_ARTIFACTS", "test-artifacts"))
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "site"
+    result = CliRunner().invoke(app, ["reproduce", "--quick", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    return out / "index.html"
+
+
+def test_report_is_self_contained(report):
+    html = report.read_text()
+    assert "http://" not in html and "https://" not in html  # no network needed
+    images = sorted(p.name for p in report.parent.glob("*.png"))
+    assert len(images) >= 7
+    for name in images:
+        assert f'src="{name}"' in html
+    assert "differs" in html and "agrees" in html
+    assert not list(report.parent.parent.glob(".*part"))
+
+
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="needs Debian's chromium")
+def test_report_in_headless_chromium(report):
+    from playwright.sync_api import sync_playwright
+
+    assert CHROMIUM, "CI must install chromium (.ci/run)"
+    errors = []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync", "--no-first-run"])
+        page = browser.new_page(viewport={"width": 1200, "height": 900})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(report.as_uri(), wait_until="load")
+        sizes = page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.naturalHeight])")
+        cells = page.evaluate("Array.from(document.querySelectorAll('tbody tr')).map("
+                              "r => Array.from(r.cells).map(c => c.innerText.trim()))")
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        shot = ARTIFACTS / "report.png"
+        page.screenshot(path=str(shot), full_page=True)
+        browser.close()
+    print(f"\nreport screenshot: {shot.resolve()}")
+    assert errors == []
+    assert sizes and all(ok and w > 0 and h > 0 for ok, w, h in sizes)
+    assert cells and all(len(row) == 4 and all(row) for row in cells)
