@@ -172,3 +172,4 @@ def main():  # pragma: no cover - console entry point
 
 
 from . import commands_report  # noqa: E402,F401  (registers reproduce)
+from . import commands_analysis  # noqa: E402,F401  (registers analyze, fit, fit-membrane)

@@ -1,0 +1,294 @@
+"""From positions to orbit coordinates: plane, centre, gaps, smooth derivatives.
+
+:func:`prepare` takes a trajectory Dataset (a recording read by
+:mod:`rubbersheet.io.mocap` or a simulation) and returns it in the sheet's
+frame (centred, z up) with the quantities the paper measures: velocity and
+acceleration by Savitzky-Golay differentiation, the radius ``r``, azimuth
+``phi``, heading angle ``theta`` (paper Fig. precession b: from the outward
+radial direction to the velocity, counter-clockwise positive, so a
+counter-clockwise orbit has theta in (0, pi)), the normal acceleration
+``accel_normal`` (positive turning left) and the tilt.
+
+Gaps (frames where a body was not tracked) are reported; gaps of at most
+``max_gap`` frames are filled by a cubic spline through the tracked frames
+and flagged ``interpolated``; longer gaps split the trajectory into
+``segment`` s, which are differentiated separately. :func:`tracks` hands out
+each segment as a one-dimensional Dataset, the unit the orbit measures work on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+import xarray as xr
+from scipy.interpolate import CubicSpline
+from scipy.optimize import least_squares
+from scipy.signal import savgol_filter
+
+DEFAULT_MAX_GAP = 5  # frames
+DEFAULT_WINDOW = 1.0  # s: Savitzky-Golay window
+DEFAULT_POLYORDER = 4
+
+DERIVED_UNITS = dict(vx="m/s", vy="m/s", ax="m/s^2", ay="m/s^2", r="m", phi="rad", theta="rad",
+                     radial_velocity="m/s", accel_normal="m/s^2", accel_tangential="m/s^2")
+
+
+def interior_gaps(tracked: np.ndarray) -> list[tuple[int, int]]:
+    """(first index, length) of every run of untracked samples that has
+    tracked samples on both sides (leading and trailing runs are not gaps)."""
+    tracked = np.asarray(tracked, bool)
+    idx = np.flatnonzero(tracked)
+    if idx.size == 0:
+        return []
+    inner = ~tracked[idx[0]:idx[-1] + 1]
+    edges = np.diff(np.concatenate([[0], inner.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [(int(s + idx[0]), int(e - s)) for s, e in zip(starts, ends)]
+
+
+def fit_plane(points: np.ndarray) -> np.ndarray:
+    """Unit normal (pointing up, n_z > 0) of the least-squares plane through
+    points (N, 3): on an axisymmetric sheet, an orbit seen all round the
+    centre has its heights symmetric about this plane's normal."""
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if len(points) < 3:
+        raise ValueError("plane: fewer than 3 tracked points to fit a plane to")
+    _, _, vt = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)
+    normal = vt[-1]
+    return normal if normal[2] > 0 else -normal
+
+
+def rotation_to_vertical(normal) -> np.ndarray:
+    """The smallest rotation (3 x 3) taking the unit vector ``normal`` to z."""
+    n = np.asarray(normal, float)
+    n = n / np.linalg.norm(n)
+    axis = np.cross(n, [0.0, 0.0, 1.0])
+    s, c = np.linalg.norm(axis), n[2]
+    if s < 1e-15:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / s
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * K + (1 - c) * K @ K
+
+
+def fit_centre(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Centre (m) of the circle that best fits the points (geometric least
+    squares, started from the algebraic Kasa fit). For orbits that precess
+    round the centre this is the centre of the sheet; a residual offset shows
+    up as the A1 term of the orbit fit (analysis.apsides.fit_orbit)."""
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = np.asarray(x)[ok], np.asarray(y)[ok]
+    if x.size < 3:
+        raise ValueError("centre: fewer than 3 tracked points to fit the centre to")
+    A = np.column_stack([x, y, np.ones_like(x)])
+    (a, b, c), *_ = np.linalg.lstsq(A, x * x + y * y, rcond=None)
+    start = np.array([a / 2, b / 2])
+
+    def residual(p):
+        r = np.hypot(x - p[0], y - p[1])
+        return r - r.mean()
+
+    sol = least_squares(residual, start, x_scale=0.01, xtol=1e-12, ftol=1e-12)
+    return float(sol.x[0]), float(sol.x[1])
+
+
+def _window_samples(window: float, rate: float, polyorder: int, n: int) -> int:
+    w = int(round(window * rate)) | 1
+    w = min(w, n if n % 2 else n - 1)
+    return w if w > polyorder + 1 else 0
+
+
+def _smooth(values, window, polyorder, dt):
+    return [savgol_filter(values, window, polyorder, deriv=d, delta=dt, mode="interp") for d in (0, 1, 2)]
+
+
+def prepare(ds: xr.Dataset, *, centre=None, plane="level", max_gap: int = DEFAULT_MAX_GAP,
+            window: float = DEFAULT_WINDOW, polyorder: int = DEFAULT_POLYORDER,
+            min_duration: Optional[float] = None) -> xr.Dataset:
+    """The trajectory in the sheet's frame, with gaps handled and derivatives.
+
+    Parameters
+    ----------
+    ds : trajectory Dataset (time x vehicle; x, y, z in m, z up)
+    centre : (x, y) in m, optional
+        The sheet's centre in the Dataset's frame (after levelling). Default:
+        (0, 0) for a simulation (attribute ``coordinates = "sheet"``, or a
+        ``scenario`` attribute without it), else fitted to all tracked
+        positions (:func:`fit_centre`).
+    plane : ``"level"``, ``"fit"`` or a normal vector (3,)
+        ``level``: the file's vertical axis is the sheet's; ``fit``: the
+        normal of the least-squares plane through all positions
+        (:func:`fit_plane`); or the frame's normal as measured.
+    max_gap : int
+        Longest gap (frames) filled by interpolation; longer ones split.
+    window : float
+        Savitzky-Golay window (s); ``polyorder`` its polynomial degree.
+    min_duration : float, optional
+        Segments shorter than this (s) are dropped (default: 2 windows).
+
+    Returns
+    -------
+    Dataset with ``x, y, z`` (centred, levelled, short gaps filled),
+    ``heading`` and ``speed`` (from the smoothed velocity), ``tilt``
+    (smoothed), ``vx, vy, ax, ay, r, phi, theta, radial_velocity,
+    accel_normal, accel_tangential``, flags ``interpolated`` and ``edge``
+    (within half a window of a segment's end), ``segment`` (-1 where none),
+    per vehicle ``position_noise`` (m, rms of data minus smooth), and the
+    gaps on dimension ``gap``.
+    """
+    if max_gap < 0:
+        raise ValueError(f"max_gap = {max_gap!r} is not allowed: must be >= 0 frames")
+    if not (window > 0 and math.isfinite(window)):
+        raise ValueError(f"window = {window!r} is not allowed: must be > 0 (s)")
+    if not 2 <= polyorder <= 6:
+        raise ValueError(f"polyorder = {polyorder!r} is not allowed: must lie in [2, 6]")
+    times = ds["time"].values.astype(float)
+    if times.size < 3:
+        raise ValueError(f"{ds.attrs.get('source', 'trajectory')}: fewer than 3 samples")
+    dt = float(np.median(np.diff(times)))
+    rate = 1.0 / dt
+    names = list(ds["vehicle"].values)
+    nt, nv = times.size, len(names)
+    xyz = np.stack([ds[k].values.astype(float) if k in ds else np.full((nt, nv), np.nan)
+                    for k in ("x", "y", "z")], axis=-1)  # (time, vehicle, 3)
+    tilt_in = ds["tilt"].values.astype(float) if "tilt" in ds else np.full((nt, nv), np.nan)
+    source = ds.attrs.get("source", "trajectory")
+
+    # plane
+    if isinstance(plane, str) and plane == "level":
+        normal = np.array([0.0, 0.0, 1.0])
+    elif isinstance(plane, str) and plane == "fit":
+        pts = xyz.reshape(-1, 3)
+        pts = np.where(np.isfinite(pts[:, 2:3]), pts, np.column_stack([pts[:, :2], 0 * pts[:, 2]]))
+        normal = fit_plane(pts)
+    else:
+        normal = np.asarray(plane, float)
+        if normal.shape != (3,) or not np.all(np.isfinite(normal)) or np.linalg.norm(normal) == 0:
+            raise ValueError(f"plane = {plane!r} is not allowed: 'level', 'fit' or a normal vector (3 numbers)")
+        normal = normal / np.linalg.norm(normal) * (1 if normal[2] >= 0 else -1)
+    rotation = rotation_to_vertical(normal)
+    if not np.allclose(rotation, np.eye(3)):
+        filled = np.nan_to_num(xyz)
+        xyz = np.where(np.isfinite(xyz), filled @ rotation.T, np.nan)
+
+    # centre
+    if centre is None:
+        if ds.attrs.get("coordinates", "sheet" if "scenario" in ds.attrs else "lab") == "sheet":
+            centre = (0.0, 0.0)
+        else:
+            centre = fit_centre(xyz[..., 0].ravel(), xyz[..., 1].ravel())
+    centre = tuple(float(c) for c in centre)
+    if len(centre) != 2 or not all(math.isfinite(c) for c in centre):
+        raise ValueError(f"centre = {centre!r} is not allowed: give two finite numbers (m)")
+    xyz[..., 0] -= centre[0]
+    xyz[..., 1] -= centre[1]
+
+    out = {k: np.full((nt, nv), np.nan) for k in
+           ("x", "y", "z", "heading", "speed", "tilt", *DERIVED_UNITS)}
+    interpolated = np.zeros((nt, nv), bool)
+    edge = np.zeros((nt, nv), bool)
+    segment = np.full((nt, nv), -1, np.int32)
+    noise = np.full(nv, np.nan)
+    gap_rows = []
+    min_duration = 2 * window if min_duration is None else float(min_duration)
+    for i in range(nv):
+        p = xyz[:, i, :].copy()
+        tracked = np.isfinite(p[:, 0]) & np.isfinite(p[:, 1])
+        if not tracked.any():
+            raise ValueError(f"{source}: vehicle {names[i]!r} is never tracked")
+        has_z = np.isfinite(p[:, 2])
+        gaps = interior_gaps(tracked)
+        usable = tracked.copy()
+        for start, length in gaps:
+            filled = length <= max_gap
+            gap_rows.append((names[i], times[start], times[start + length - 1], length, filled))
+            if filled:
+                usable[start:start + length] = True
+        fill = usable & ~tracked
+        if fill.any():
+            for axis in range(3):
+                good = tracked & (has_z if axis == 2 else True)
+                if good.sum() >= 4:
+                    p[fill, axis] = CubicSpline(times[good], p[good, axis])(times[fill])
+            tilt_ok = tracked & np.isfinite(tilt_in[:, i])
+            if tilt_ok.sum() >= 4:
+                tilt_in[fill, i] = np.interp(times[fill], times[tilt_ok], tilt_in[tilt_ok, i])
+        interpolated[:, i] = fill
+        out["x"][:, i], out["y"][:, i], out["z"][:, i] = np.where(usable[:, None], p, np.nan).T
+        # segments: runs of usable samples
+        edges = np.diff(np.concatenate([[0], usable.astype(np.int8), [0]]))
+        residuals = []
+        number = 0
+        for s, e in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+            n = e - s
+            w = _window_samples(window, rate, polyorder, n)
+            if n * dt < min_duration or w == 0:
+                continue
+            sl = slice(s, e)
+            segment[sl, i] = number
+            number += 1
+            (xs, vx, ax), (ys, vy, ay) = (_smooth(p[sl, k], w, polyorder, dt) for k in (0, 1))
+            ok = ~fill[sl]
+            residuals.append(np.concatenate([(p[sl, 0] - xs)[ok], (p[sl, 1] - ys)[ok]]))
+            ts = tilt_in[sl, i]
+            if np.all(np.isfinite(ts)):
+                ts = savgol_filter(ts, w, polyorder, mode="interp")
+            r = np.hypot(xs, ys)
+            phi = np.arctan2(ys, xs)
+            speed = np.hypot(vx, vy)
+            heading = np.arctan2(vy, vx)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out["radial_velocity"][sl, i] = (xs * vx + ys * vy) / r
+                out["accel_normal"][sl, i] = (vx * ay - vy * ax) / speed
+                out["accel_tangential"][sl, i] = (vx * ax + vy * ay) / speed
+            out["vx"][sl, i], out["vy"][sl, i], out["ax"][sl, i], out["ay"][sl, i] = vx, vy, ax, ay
+            out["r"][sl, i], out["phi"][sl, i] = r, phi
+            out["theta"][sl, i] = np.angle(np.exp(1j * (heading - phi)))
+            out["heading"][sl, i], out["speed"][sl, i] = heading, speed
+            out["tilt"][sl, i] = ts
+            half = w // 2
+            edge[s:s + half, i] = True
+            edge[e - half:e, i] = True
+        if residuals:
+            res = np.concatenate(residuals)
+            noise[i] = float(np.sqrt(np.mean(res**2))) if res.size else np.nan
+    units = {"x": "m", "y": "m", "z": "m", "heading": "rad", "speed": "m/s", "tilt": "rad", **DERIVED_UNITS}
+    data = {k: (("time", "vehicle"), v, {"units": units[k]}) for k, v in out.items()}
+    data.update(interpolated=(("time", "vehicle"), interpolated), edge=(("time", "vehicle"), edge),
+                segment=(("time", "vehicle"), segment),
+                position_noise=(("vehicle",), noise, {"units": "m"}))
+    gap_rows.sort(key=lambda g: (names.index(g[0]), g[1]))
+    data.update(gap_vehicle=(("gap",), np.array([g[0] for g in gap_rows], dtype=object)),
+                gap_start=(("gap",), np.array([g[1] for g in gap_rows], float), {"units": "s"}),
+                gap_end=(("gap",), np.array([g[2] for g in gap_rows], float), {"units": "s"}),
+                gap_frames=(("gap",), np.array([g[3] for g in gap_rows], np.int64)),
+                gap_filled=(("gap",), np.array([g[4] for g in gap_rows], bool)))
+    coords = {k: ds.coords[k] for k in ds.coords if ds.coords[k].dims in (("time",), ("vehicle",))}
+    prepared = xr.Dataset(data, coords=coords)
+    prepared.attrs.update(ds.attrs)
+    prepared.attrs.update(coordinates="sheet", centre_x=centre[0], centre_y=centre[1],
+                          plane_normal=[float(c) for c in normal], window=float(window),
+                          polyorder=int(polyorder), max_gap=int(max_gap), frame_rate=float(rate))
+    return prepared
+
+
+def gap_count(prepared: xr.Dataset, vehicle) -> int:
+    """Number of gaps of one vehicle (filled or not)."""
+    return int(np.count_nonzero(prepared["gap_vehicle"].values == vehicle))
+
+
+def tracks(prepared: xr.Dataset) -> list[xr.Dataset]:
+    """Each (vehicle, segment) of a prepared Dataset as a Dataset on ``time``
+    alone, attributes ``vehicle``, ``segment`` and ``source`` added."""
+    out = []
+    seg = prepared["segment"].values
+    for i, name in enumerate(prepared["vehicle"].values):
+        for number in np.unique(seg[:, i][seg[:, i] >= 0]):
+            rows = np.flatnonzero(seg[:, i] == number)
+            one = prepared.isel(vehicle=i, time=slice(rows[0], rows[-1] + 1)).drop_dims("gap")
+            one.attrs.update(vehicle=str(name), segment=int(number),
+                             position_noise=float(prepared["position_noise"].values[i]))
+            out.append(one)
+    return out

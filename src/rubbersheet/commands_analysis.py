@@ -1,0 +1,375 @@
+"""``rubbersheet analyze``, ``rubbersheet fit`` and ``rubbersheet fit-membrane``:
+orbit analysis of recorded or simulated trajectories and fits of the model
+(docs/analysis.md). Registered on the app of :mod:`rubbersheet.cli`; thin:
+parse, call the analysis layer, draw, write files.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from .cli import app, err, out, reports_bad_input
+
+FORMAT_HELP = "file format: auto, netcdf, motive or csv"
+
+
+def _parse_pair(text: Optional[str], what: str):
+    if text is None:
+        return None
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"{what} = {text!r} is not allowed: give two numbers x,y in m "
+                         "(for example 0.35,0.25)") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ValueError(f"{what} = {text!r} is not allowed: must be finite")
+    return a, b
+
+
+def _membrane(preset: Optional[str], ds):
+    """The membrane: --membrane if given, else a simulation's own, else paper-D13.9."""
+    from .physics import Membrane
+
+    if preset:
+        return Membrane.preset(preset), None
+    scenario = _scenario_of(ds)
+    if scenario is not None:
+        return scenario.membrane, scenario
+    return Membrane.preset("paper-D13.9"), None
+
+
+def _scenario_of(ds):
+    from .io.scenario import ScenarioError, parse
+
+    text = ds.attrs.get("scenario", "")
+    if not text:
+        return None
+    try:
+        return parse(text, f"{ds.attrs.get('source', '')} (embedded scenario)")
+    except ScenarioError:
+        return None
+
+
+def _vehicle_for(name, scenario, preset):
+    from .physics.vehicle import Vehicle
+
+    if preset:
+        return Vehicle.preset(preset)
+    if scenario is not None:
+        for v in scenario.vehicles:
+            if v.name == name:
+                return v.vehicle
+    return None
+
+
+def _load(path, file_format, body, up, length_unit, centre, plane, max_gap, window):
+    from .analysis.prepare import prepare
+    from .io.mocap import read_recording
+
+    ds = read_recording(path, file_format, bodies=body or None, up=up, length_unit=length_unit)
+    return ds, prepare(ds, centre=_parse_pair(centre, "--centre"), plane=plane, max_gap=max_gap, window=window)
+
+
+def _num(v):
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+# -- figures ------------------------------------------------------------------------
+
+def track_figure(track, measures, law, membrane=None, model_k=None, title=""):
+    """Path with numbered periapsides (paper Fig. prograde c), r(t) with the
+    orbit fit, and k(r) with its spread (Fig. 3c) against the model's."""
+    import numpy as np
+
+    from . import plot  # noqa: F401  (selects the Agg backend)
+    import matplotlib.pyplot as plt
+
+    from .analysis.apsides import azimuth_travelled
+
+    fig, (path_ax, r_ax, k_ax) = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
+    x, y = track["x"].values, track["y"].values
+    path_ax.plot(x, y, lw=0.6, color="tab:blue")
+    path_ax.plot(x[np.isfinite(x)][:1], y[np.isfinite(y)][:1], "o", color="tab:green", ms=5, label="start")
+    peri = measures.apsides[measures.apsides[:, 3] > 0] if len(measures.apsides) else np.zeros((0, 5))
+    for n, (t, r, phi, _, _) in enumerate(peri, start=1):
+        px, py = r * math.cos(phi), r * math.sin(phi)
+        path_ax.plot(px, py, "o", color="tab:red", ms=4)
+        path_ax.annotate(str(n), (px, py), color="tab:red", fontsize=8, xytext=(3, 3), textcoords="offset points")
+    if membrane is not None and membrane.has_cap:
+        path_ax.add_patch(plt.Circle((0, 0), membrane.cap_radius, color="black"))
+    path_ax.set_aspect("equal")
+    path_ax.set(xlabel="x (m)", ylabel="y (m)", title=title or "path (periapsides numbered)")
+    path_ax.legend(fontsize=8)
+
+    t = track["time"].values
+    r_ax.plot(t, np.hypot(x, y), lw=0.5, color="tab:blue", label="measured")
+    if measures.fit is not None:
+        phi = azimuth_travelled(track)
+        f = measures.fit
+        r_ax.plot(t, f.radius(phi), lw=1, color="black", alpha=0.7,
+                  label=f"fit: {math.degrees(f.precession):+.1f} deg/period, tau = {f.tau:.3g} rad")
+    if len(measures.apsides):
+        a = measures.apsides
+        r_ax.plot(a[:, 0], a[:, 1], "v", ms=3, color="tab:red", label="apsides")
+    r_ax.set(xlabel="time (s)", ylabel="r (m)", title="distance from the centre")
+    r_ax.legend(fontsize=8)
+    r_ax.grid(alpha=0.3)
+
+    ok = np.isfinite(law.k)
+    k_ax.fill_between(law.r[ok], law.k[ok] - law.k_std[ok], law.k[ok] + law.k_std[ok], alpha=0.3,
+                      color="tab:blue", label="spread")
+    k_ax.plot(law.r[ok], law.k[ok], "o-", ms=3, color="tab:blue", label="k = a / sin(theta)")
+    if model_k is not None and ok.any():
+        rr = np.linspace(law.r[ok].min(), law.r[ok].max(), 100)
+        k_ax.plot(rr, model_k(rr), color="black", lw=1, label="model C g dz/dr")
+    eps = "" if not math.isfinite(law.epsilon) else f" (epsilon = {law.epsilon:+.3f})"
+    k_ax.set(xlabel="r (m)", ylabel="k (m/s^2)", title="turning law" + eps)
+    k_ax.legend(fontsize=8)
+    k_ax.grid(alpha=0.3)
+    return fig
+
+
+def map_figure(samples):
+    """Precession against effective initial conditions (paper Fig. 2c)."""
+    import numpy as np
+
+    from . import plot  # noqa: F401
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.8), constrained_layout=True)
+    sc = ax.scatter(samples["r"].values, np.degrees(samples["theta"].values), s=2,
+                    c=np.degrees(samples["precession"].values), cmap="coolwarm")
+    bar = fig.colorbar(sc, ax=ax, label="precession (deg per radial period)")
+    bar.formatter.set_useOffset(False)
+    ax.set(xlabel="r (m)", ylabel="heading angle theta (deg)", title="precession map")
+    return fig
+
+
+def fit_figure(result):
+    """Measured against fitted paths, and the position residual over time."""
+    import numpy as np
+
+    from . import plot  # noqa: F401
+    import matplotlib.pyplot as plt
+
+    fig, (path_ax, res_ax) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    for m, sim in zip(result.measured, result.simulated):
+        line, = path_ax.plot(m.position[:, 0], m.position[:, 1], ".", ms=1, alpha=0.5)
+        path_ax.plot(sim[:, 0], sim[:, 1], lw=1, color="black")
+        res_ax.plot(m.time, 1000 * np.hypot(*(sim - m.position).T), lw=0.6, color=line.get_color(),
+                    label=Path(m.name).name)
+    v = result.values
+    path_ax.set_aspect("equal")
+    path_ax.set(xlabel="x (m)", ylabel="y (m)",
+                title=f"measured (dots) and fitted (line): C = {v.get('C', result.vehicle.turning):.4f}, "
+                      f"epsilon = {v.get('epsilon', result.vehicle.bias):+.4f}")
+    res_ax.set(xlabel="time (s)", ylabel="|fitted - measured| (mm)", title=f"rms {1000 * result.rms:.2f} mm")
+    res_ax.legend(fontsize=8)
+    res_ax.grid(alpha=0.3)
+    return fig
+
+
+def membrane_fit_figure(result):
+    """Measured against fitted radial profiles of the bare sheet (paper S8)."""
+    import numpy as np
+
+    from . import plot  # noqa: F401
+    import matplotlib.pyplot as plt
+
+    fig, (prof, spread) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    r = np.linspace(result.membrane.cap_radius, result.membrane.radius, 300)
+    prof.plot(100 * r, 100 * result.membrane.bare_height(r, 0 * r), color="black",
+              label=f"fit: lambda = {result.lam:.2f} +- {result.lam_err:.2f} m")
+    prof.plot(100 * result.r, 100 * result.measured_profile, "o", ms=4, label="measured (azimuthal mean)")
+    prof.set(xlabel="r (cm)", ylabel="height (cm)", title="bare sheet profile")
+    prof.legend(fontsize=8)
+    prof.grid(alpha=0.3)
+    spread.plot(100 * result.r, 100 * result.spread_fraction, "o-", ms=3)
+    spread.axhline(5, color="gray", ls="--", lw=0.8)
+    spread.set(xlabel="r (cm)", ylabel="azimuthal spread (% of D)", title="isotropy (S8.2)")
+    spread.grid(alpha=0.3)
+    return fig
+
+
+# -- commands ---------------------------------------------------------------------------
+
+@app.command()
+@reports_bad_input
+def analyze(
+    files: list[Path] = typer.Argument(..., help="recordings: Motive CSV, plain CSV (t,x,y[,z]) or NetCDF"),
+    file_format: str = typer.Option("auto", "--format", help=FORMAT_HELP),
+    membrane: Optional[str] = typer.Option(None, help="membrane preset (default: the simulation's own, "
+                                           "else paper-D13.9)"),
+    vehicle: Optional[str] = typer.Option(None, help="vehicle preset for the model's k(r) "
+                                          "(paper-heavy, paper-light)"),
+    body: list[str] = typer.Option([], "--body", help="Motive rigid body to analyse; repeat (default all)"),
+    up: Optional[str] = typer.Option(None, help="vertical axis of the file: y (Motive default) or z"),
+    centre: Optional[str] = typer.Option(None, help="sheet centre x,y in m (default: fitted)"),
+    plane: str = typer.Option("level", help="level (the file's vertical) or fit"),
+    max_gap: int = typer.Option(5, help="longest gap (frames) to interpolate; longer ones split"),
+    window: float = typer.Option(1.0, help="Savitzky-Golay smoothing window (s)"),
+    length_unit: Optional[str] = typer.Option(None, help="plain CSV length unit: m, cm, mm"),
+    output: Path = typer.Option(Path("rubbersheet-out") / "analysis", "-o", "--output", help="output directory"),
+    as_json: bool = typer.Option(False, "--json", help="print the JSON report on stdout, nothing else"),
+):
+    """Orbit analysis: apsides, precession, the paper's orbit fit, k(r); figures."""
+    from .analysis.apsides import measure_orbit
+    from .analysis.maps import precession_map
+    from .analysis.prepare import gap_count, tracks as split_tracks
+    from .analysis.turning import model_turning, turning_law
+    from .io.files import save_figure
+
+    reports, all_tracks, precessions, figures = [], [], [], []
+    for path in files:
+        ds, prepared = _load(path, file_format, body, up, length_unit, centre, plane, max_gap, window)
+        sheet, scenario = _membrane(membrane, ds)
+        parts = split_tracks(prepared)
+        if not parts:
+            raise ValueError(f"{path}: no segment of at least {2 * window:g} s to analyse")
+        for tr in parts:
+            name = tr.attrs["vehicle"]
+            car = _vehicle_for(name, scenario, vehicle)
+            m = measure_orbit(tr, sheet, car.radius if car else 0.05)
+            law = turning_law([tr])
+            model_k = (lambda r, car=car: model_turning(sheet, car, r)) if car else None
+            label = f"{path.stem}-{name}" + (f"-s{tr.attrs['segment']}" if len(parts) > len(set(
+                p.attrs["vehicle"] for p in parts)) else "")
+            figures.append(save_figure(track_figure(tr, m, law, sheet, model_k, f"{path.name} [{name}]"),
+                                       output / f"{label}.png", dpi=110))
+            all_tracks.append(tr)
+            precessions.append(m.precession)
+            std = m.precession_std
+            reports.append(dict(
+                source=f"{path}[{name}]", vehicle=str(name), segment=int(tr.attrs["segment"]),
+                n_frames=int(tr.sizes["time"]), gaps=gap_count(prepared, name), outcome=m.outcome,
+                precession_deg=None if m.precession is None else math.degrees(m.precession),
+                precession_std_deg=None if std is None else math.degrees(std),
+                n_periapsides=m.n_periapsides,
+                r_c=_num(m.fit.r_c) if m.fit else None,
+                half_life_rev=_num(m.fit.half_life_rev) if m.fit else None,
+                fit=m.fit.as_dict() if m.fit else None,
+                k_of_r=law.as_dict(),
+                centre=[prepared.attrs["centre_x"], prepared.attrs["centre_y"]],
+                position_noise=_num(float(tr.attrs.get("position_noise", math.nan))),
+                figure=str(figures[-1])))
+    if sum(p is not None for p in precessions) >= 2:
+        samples = precession_map(all_tracks, precessions)
+        figures.append(save_figure(map_figure(samples), output / "precession-map.png", dpi=110))
+    if as_json:
+        print(json.dumps(dict(trajectories=reports, figures=[str(f) for f in figures])))
+        return
+    table = Table(title="orbit analysis")
+    for column in ("trajectory", "frames", "gaps", "outcome", "precession (deg)", "fit (deg)", "r_c (m)",
+                   "half-life (rev)", "epsilon (k(r))"):
+        table.add_column(column, justify="right")
+
+    def fmt(v, spec):
+        return "-" if v is None else format(v, spec)
+
+    for rep in reports:
+        f = rep["fit"] or {}
+        prec = fmt(rep["precession_deg"], "+.1f") + ("" if rep["precession_std_deg"] is None
+                                                     else f" +- {rep['precession_std_deg']:.1f}")
+        fit = fmt(f.get("precession_deg"), "+.2f") + ("" if f.get("precession_err_deg") is None
+                                                      else f" +- {f['precession_err_deg']:.2f}")
+        table.add_row(rep["source"], str(rep["n_frames"]), str(rep["gaps"]), rep["outcome"], prec, fit,
+                      fmt(rep["r_c"], ".3f"), fmt(rep["half_life_rev"], ".2f"),
+                      fmt(rep["k_of_r"]["epsilon"], "+.4f"))
+    out.print(table)
+    out.print("figures: " + ", ".join(str(f) for f in figures), highlight=False)
+
+
+@app.command()
+@reports_bad_input
+def fit(
+    files: list[Path] = typer.Argument(..., help="measured trajectories (as for analyze)"),
+    vehicle: str = typer.Option("paper-heavy", help="vehicle preset: mass and radius, and the start of C, epsilon"),
+    mass: Optional[float] = typer.Option(None, help="override the vehicle's mass (kg)"),
+    radius: Optional[float] = typer.Option(None, help="override the vehicle's radius (m)"),
+    membrane: Optional[str] = typer.Option(None, help="membrane preset (default as for analyze)"),
+    params: str = typer.Option("C,epsilon", "--params", help="what to fit: C, epsilon, lam, speed"),
+    duration: Optional[float] = typer.Option(30.0, help="seconds of each trajectory to fit (0: all)"),
+    file_format: str = typer.Option("auto", "--format", help=FORMAT_HELP),
+    body: list[str] = typer.Option([], "--body", help="Motive rigid body; repeat (default all)"),
+    up: Optional[str] = typer.Option(None, help="vertical axis of the file: y or z"),
+    centre: Optional[str] = typer.Option(None, help="sheet centre x,y in m (default: fitted)"),
+    max_gap: int = typer.Option(5, help="longest gap (frames) to interpolate"),
+    length_unit: Optional[str] = typer.Option(None, help="plain CSV length unit: m, cm, mm"),
+    output: Path = typer.Option(Path("rubbersheet-out") / "fit", "-o", "--output", help="output directory"),
+    as_json: bool = typer.Option(False, "--json", help="print the JSON result on stdout, nothing else"),
+):
+    """Fit the car's C and epsilon (optionally lambda, speed) to measured paths."""
+    from .analysis.fit import fit_vehicle
+    from .analysis.prepare import tracks as split_tracks
+    from .io.files import save_figure
+    from .physics.vehicle import Vehicle
+
+    wanted = tuple(p.strip() for p in params.split(",") if p.strip())
+    car = Vehicle.preset(vehicle, **{k: v for k, v in dict(mass=mass, radius=radius).items() if v is not None})
+    all_tracks, sheet = [], None
+    for path in files:
+        ds, prepared = _load(path, file_format, body, up, length_unit, centre, "level", max_gap, 1.0)
+        this, _ = _membrane(membrane, ds)
+        if sheet is not None and this != sheet:
+            raise ValueError(f"{path}: its membrane differs from the first file's: fit one membrane at a time")
+        sheet = this
+        all_tracks += split_tracks(prepared)
+    if not all_tracks:
+        raise ValueError("fit: no segment long enough to fit")
+    with err.status("fitting (each step simulates every trajectory)"):
+        result = fit_vehicle(all_tracks, sheet, car, fit=wanted, duration=duration or None,
+                             centre=centre is None)
+    png = save_figure(fit_figure(result), output / "fit.png", dpi=110)
+    report = dict(result.as_dict(), figure=str(png), vehicle=vehicle, membrane_lam=result.membrane.lam)
+    if as_json:
+        print(json.dumps(report))
+        return
+    table = Table(title=f"fit of {', '.join(wanted)} ({result.evaluations} evaluations, rms "
+                        f"{1000 * result.rms:.2f} mm)")
+    table.add_column("parameter")
+    table.add_column("value", justify="right")
+    table.add_column("std error", justify="right")
+    for name, value in result.values.items():
+        if name.split("[")[0] in ("C", "epsilon", "lam", "speed"):
+            e = result.errors.get(name, math.nan)
+            table.add_row(name, f"{value:.6g}", "-" if not math.isfinite(e) else f"{e:.2g}")
+    out.print(table)
+    out.print(f"figure: {png}", highlight=False)
+
+
+@app.command(name="fit-membrane")
+@reports_bad_input
+def fit_membrane_command(
+    file: Path = typer.Argument(..., help="points of the bare sheet: Motive CSV (markers) or CSV x,y,z"),
+    radius: float = typer.Option(1.2, help="frame radius R (m)"),
+    cap_radius: float = typer.Option(0.05, help="cap radius R0 (m)"),
+    depression: float = typer.Option(..., help="cap depth D (m)"),
+    lam: float = typer.Option(6.5, help="start of the fit of lambda (m)"),
+    centre: Optional[str] = typer.Option(None, help="sheet centre x,y in m (default: fitted)"),
+    up: Optional[str] = typer.Option(None, help="vertical axis of the file: y (Motive) or z (CSV)"),
+    length_unit: Optional[str] = typer.Option(None, help="plain CSV length unit: m, cm, mm"),
+    output: Path = typer.Option(Path("rubbersheet-out") / "membrane-fit", "-o", "--output"),
+    as_json: bool = typer.Option(False, "--json", help="print the JSON result on stdout, nothing else"),
+):
+    """Fit lambda and the centre to a point cloud of the bare sheet (paper S8)."""
+    from .analysis.fit import fit_membrane
+    from .io.files import save_figure
+    from .io.mocap import read_point_cloud
+
+    points = read_point_cloud(file, up=up, length_unit=length_unit)
+    result = fit_membrane(points, radius, cap_radius, depression, centre=_parse_pair(centre, "--centre"), lam=lam)
+    png = save_figure(membrane_fit_figure(result), output / "membrane-fit.png", dpi=110)
+    report = dict(result.as_dict(), figure=str(png), source=str(file))
+    if as_json:
+        print(json.dumps(report))
+        return
+    out.print(f"lambda = {result.lam:.3f} +- {result.lam_err:.3f} m, centre = ({result.centre[0]:.4f}, "
+              f"{result.centre[1]:.4f}) m, rms {1000 * result.rms:.2f} mm, largest azimuthal spread "
+              f"{100 * result.max_spread_fraction:.1f} % of D", highlight=False)
+    out.print(f"figure: {png}", highlight=False)
