@@ -4,18 +4,20 @@
 The heavy car starts at r = 0.7 m, heading 75 deg, on the D = 13.9 cm sheet:
 the engine's path and the geodesic of the vehicle metric coincide (to 1e-10 m);
 the spatial geodesic of the sheet (eq. spaGeod, a car with locked wheels) runs
-nearly straight. Run: python examples/geodesic_vs_vehicle.py [output.png]
+nearly straight. The drawing is :func:`rubbersheet.spacetime.figures.geodesics_figure`.
+Run: python examples/geodesic_vs_vehicle.py [output.png]
 """
 
 import math
 import sys
 
-
 from rubbersheet import Membrane
 from rubbersheet.engine.fields import MembraneField
 from rubbersheet.engine.simulate import initial_state, simulate
+from rubbersheet.io.files import save_figure
 from rubbersheet.physics.vehicle import Vehicle
 from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw
+from rubbersheet.spacetime.figures import geodesics_figure
 
 SHEET, CAR, SPEED = Membrane.preset("paper-D13.9"), Vehicle.preset("paper-heavy"), 0.2
 R0, HEADING = 0.7, math.radians(75)
@@ -32,21 +34,10 @@ def paths(duration=40.0):
 
 
 def main(path="geodesic_vs_vehicle.png"):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     run, geo, sheet_geo = paths()
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
-    ax.plot(*run.states[:, 0, :2].T, lw=3, c="0.7", label="vehicle (engine)")
-    ax.plot(*geo.plane_positions.T, "r--", lw=1, label="geodesic of the vehicle metric")
-    ax.plot(*sheet_geo.plane_positions.T, "b-", lw=1, label="spatial geodesic of the sheet")
-    ax.add_patch(plt.Circle((0, 0), SHEET.radius, fill=False))
-    ax.set(aspect="equal", xlabel="x (m)", ylabel="y (m)")
-    ax.legend(fontsize=7, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    return path
+    fig = geodesics_figure(SHEET.radius, run.states[:, 0, :2], geo.plane_positions, sheet_geo.plane_positions,
+                           cap_radius=SHEET.cap_radius)
+    return str(save_figure(fig, path, dpi=120))
 
 
 if __name__ == "__main__":

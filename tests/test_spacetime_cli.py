@@ -1,0 +1,143 @@
+"""``rubbersheet spacetime`` (issue 5, item 7) and the rubbersheet side of
+benchmarks/geodesic_vs_einsteinpy.py on a shortened orbit."""
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from rubbersheet import Membrane
+from rubbersheet.cli import app
+from rubbersheet.physics.vehicle import Vehicle
+from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw
+
+runner = CliRunner()
+KEYS = {"name", "ell", "r_turning", "r_circular", "precession_deg_quadrature", "precession_deg_perturbative"}
+
+SCENARIO = """
+[membrane]
+preset = "paper-D13.9"
+
+[[vehicle]]
+name = "heavy"
+preset = "paper-heavy"
+speed = 0.2
+r0 = 0.7
+phi0 = 17.0
+heading0 = 75.0
+
+[[vehicle]]
+name = "blind car"          # C = 0: no turning, no circular orbit, not bound
+preset = "paper-heavy"
+C = 0.0
+speed = 0.2
+r0 = 0.5
+phi0 = 180.0
+heading0 = 90.0
+
+[run]
+duration = 8.0
+coupled = false
+"""
+
+
+def write(tmp_path, text, name="scenario.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def json_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("spacetime")
+    out = tmp / "figures"
+    result = runner.invoke(app, ["spacetime", str(write(tmp, SCENARIO)), "--json", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout), out
+
+
+def test_json_has_exactly_the_keys_and_the_library_values(json_run):
+    summary, _ = json_run
+    assert set(summary) == {"vehicles"}
+    heavy, blind = summary["vehicles"]
+    assert set(heavy) == KEYS and set(blind) == KEYS
+    assert heavy["name"] == "heavy" and blind["name"] == "blind car"
+
+    st = AxisymmetricSpacetime(TurningLaw.membrane(Membrane.preset("paper-D13.9"), Vehicle.preset("paper-heavy")),
+                               0.2)
+    p = st.predict_orbit(0.7, math.radians(75.0))
+    assert heavy["ell"] == pytest.approx(p.ell, rel=1e-14)
+    assert heavy["r_turning"] == pytest.approx([p.r_minus, p.r_plus], rel=1e-13)
+    assert heavy["r_circular"] == pytest.approx([o.radius for o in st.circular_orbits()], rel=1e-13)
+    assert heavy["precession_deg_quadrature"] == pytest.approx(math.degrees(p.precession_quadrature), rel=1e-12)
+    assert heavy["precession_deg_perturbative"] == pytest.approx(math.degrees(p.precession_perturbative),
+                                                                 rel=1e-12)
+    assert -120 < heavy["precession_deg_quadrature"] < -110      # the heavy car: retrograde, about -116 deg
+    assert heavy["r_turning"][0] < heavy["r_circular"][0] < heavy["r_turning"][1]
+
+    assert blind["ell"] == pytest.approx(0.2 * 0.5)               # K = 0: ell = v r0 sin(90 deg)
+    assert blind["r_turning"] is None and blind["r_circular"] == []
+    assert blind["precession_deg_quadrature"] is None and blind["precession_deg_perturbative"] is None
+
+
+def test_figures_are_written_for_each_vehicle(json_run):
+    _, out = json_run
+    for stem in ("scenario-heavy", "scenario-blind_car"):
+        for kind in ("potential", "precession", "geodesics"):
+            path = out / f"{stem}-{kind}.png"
+            assert path.stat().st_size > 10_000, path
+    assert not list(out.glob(".*part"))
+
+
+def test_human_summary_names_the_vehicles_and_figures(tmp_path):
+    text = SCENARIO.split("[[vehicle]]")[0] + "[[vehicle]]" + SCENARIO.split("[[vehicle]]")[1] + \
+        "[run]\nduration = 4.0\n"
+    result = runner.invoke(app, ["spacetime", str(write(tmp_path, text, "one.toml")), "-o", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    assert "heavy" in result.stdout and "-116.1" in result.stdout
+    assert str(tmp_path / "o" / "one-heavy-geodesics.png") in result.stdout.replace("\n", "")
+
+
+@pytest.mark.parametrize("text, message", [
+    (None, "cannot read"),
+    (SCENARIO.replace("r0 = 0.7", "r0 = 5.0"), "vehicle.0.r0 = 5.0 is not allowed"),
+    ("[membrane]\npreset = 'paper-D13.9'\n", "vehicle is missing"),
+])
+def test_bad_input_exits_2_with_one_line(tmp_path, text, message):
+    path = tmp_path / "missing.toml" if text is None else write(tmp_path, text)
+    result = runner.invoke(app, ["spacetime", str(path), "--json", "-o", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    assert message in " ".join(result.stderr.split())
+    assert result.stdout == ""
+    assert not (tmp_path / "o").exists()
+
+
+# -- the benchmark's two sides on a shortened orbit ---------------------------------------
+
+@pytest.fixture(scope="module")
+def bench():
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "geodesic_vs_einsteinpy.py"
+    spec = importlib.util.spec_from_file_location("geodesic_vs_einsteinpy", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_benchmark_rubbersheet_side_is_exact_to_1e_9_over_one_radial_period(bench):
+    exact = bench.exact().precession
+    value, geo = bench.rubbersheet_precession(periods=1)
+    assert len(geo.apsides) == 2                                   # periapsis, then apoapsis
+    assert abs(value / exact - 1) < 1e-9                           # measured: 2e-11
+    assert max(geo.drift().values()) < 1e-10
+
+
+def test_benchmark_einsteinpy_side_when_installed(bench):
+    pytest.importorskip("einsteinpy")
+    exact = bench.exact().precession
+    value, seconds, steps = bench.einsteinpy_precession(order=2, delta=1.0, periods=1)   # about 4 s
+    assert abs(value / exact - 1) < 1e-3                           # measured: 2e-4 (order 2, step 1 M)
+    ours, _ = bench.rubbersheet_precession(periods=1)
+    assert abs(ours / exact - 1) < 1e-3 * abs(value / exact - 1)
