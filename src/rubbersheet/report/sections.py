@@ -320,3 +320,131 @@ def light_car(ctx: Context) -> Section:
 
 SECTIONS = [membrane_shape, turning_constant_section, circular_orbits, retrograde_precession,
             eccentricity_decay, fem_heights, light_car]
+
+
+# -- the spacetime ----------------------------------------------------------
+
+def _heavy_spacetime(preset):
+    from ..spacetime import AxisymmetricSpacetime, TurningLaw
+
+    return AxisymmetricSpacetime(TurningLaw.membrane(Membrane.preset(preset), HEAVY), V_HEAVY)
+
+
+def effective_potential(ctx: Context) -> Section:
+    from ..spacetime import figures
+
+    st = _heavy_spacetime("paper-D9.6")
+    orbit = figures.reference_orbit(st)
+    potential = ctx.figure(figures.potential_figure(st), "potential.png")
+    precession = ctx.figure(figures.precession_figure(st), "potential-precession.png")
+    field = MembraneField(Membrane.preset("paper-D9.6"))
+    starts = [(0.5, 90.0), (0.7, 90.0), (0.6, 75.0), (0.55, 105.0)][: 3 if ctx.quick else 4]
+    gaps = []
+    for r0, heading in starts:
+        predicted = st.predict_orbit(r0, math.radians(heading)).precession_quadrature
+        run = simulate(field, [HEAVY], [initial_state(r0, 0.0, math.radians(heading))], 120.0, sample_rate=0,
+                       rtol=1e-11, atol=1e-13)
+        simulated = precession_per_period(run.apsides[0])
+        if predicted is not None and simulated is not None:
+            gaps.append(abs(math.degrees(predicted - simulated)))
+    k = turning_strength(Membrane.preset("paper-D9.6"), HEAVY, [orbit.radius - 1e-6, orbit.radius, orbit.radius + 1e-6])
+    first_order = -math.pi * orbit.radius * (k[2] - k[0]) / 2e-6 / k[1]
+    exact_pert = st.precession_perturbative(orbit.radius)
+    ell_formula = V_HEAVY * orbit.radius * math.exp(-float(st.exponent(orbit.radius)))
+    rows = [
+        Row("circular orbit: minimum of V at 1/2, ell_max = v r_c exp(-K(r_c)/v^2)", "main text, Fig. potential a",
+            f"r_c = {orbit.radius:.4f} m; ell = {orbit.ell:.6f}, formula {ell_formula:.6f} m^2/s", "agrees",
+            "here K/v^2 is the exponent in the code's normalisation of K (docs/spacetime.md)"),
+        Row("precession by quadrature of eq. du2 against the simulated vehicle",
+            "theory lines through the data (Fig. precession d, Fig. potential b)",
+            f"max difference {max(gaps):.1e} deg over {len(gaps)} starts", "agrees",
+            "the spacetime mapping is exact for the model: both come from the same k(r)"),
+        Row("first-order precession -pi r_c k'_c / k_c", "approximates 2 pi / omega - 2 pi (main text)",
+            f"{math.degrees(first_order):.0f} deg against {math.degrees(exact_pert):.0f} deg", "differs",
+            "the expansion needs r_c k'/k << 1; for the heavy car it is of order 1, so only the sign is kept"),
+    ]
+    return Section("potential", "The effective potential and the precession against 1/l",
+                   "spacetime section, eq. effPot, eq. du2, Fig. potential a-b",
+                   "Left: V(r; l) of the heavy car on the D = 9.6 cm sheet for a family of l (circular orbit "
+                   "marked). Right: precession per radial period against 1/l, quadrature and perturbative.",
+                   [potential, precession], rows)
+
+
+def geodesics_section(ctx: Context) -> Section:
+    from ..spacetime import figures
+
+    m = Membrane.preset("paper-D13.9")
+    st = _heavy_spacetime("paper-D13.9")
+    r0, heading = 0.7, math.radians(75)
+    duration = 5 * 2 * math.pi * 0.6 / V_HEAVY
+    run = simulate(MembraneField(m), [HEAVY], [initial_state(r0, 0.0, heading)], duration, sample_rate=10.0,
+                   rtol=1e-12, atol=1e-14)
+    geo = st.vehicle_geodesic(r0, 0.0, heading, duration, sample_times=run.times)
+    gap = np.nanmax(np.hypot(*(geo.plane_positions - run.states[:, 0, :2]).T))
+    short = np.arange(0, 5.0, 0.1)
+    sheet = st.spatial_geodesic(r0, 0.0, heading, 5.0, sample_times=short)
+    xy = sheet.plane_positions[np.isfinite(sheet.plane_positions[:, 0])]
+    turn_sheet = abs(math.degrees(np.angle(complex(*(xy[-1] - xy[-2])) / complex(*(xy[1] - xy[0])))))
+    car = run.states[run.times <= 5.0, 0]
+    turn_car = abs(math.degrees(car[-1, 2] - car[0, 2]))
+    fig = figures.geodesics_figure(m.radius, run.states[:, 0, :2], geo.plane_positions,
+                                   sheet.plane_positions, cap_radius=m.cap_radius,
+                                   title="heavy car, D = 13.9 cm, five orbits")
+    drift = max(geo.drift().values())
+    rows = [
+        Row("the vehicle follows a geodesic of the emergent 2+1 metric", "yes (spacetime section, S4)",
+            f"geodesic within {gap:.1e} m of the engine's path over five orbits", "agrees"),
+        Row("conserved E, L and g(u, u) = -1 along the geodesic", "constants of motion (S4, eqs. E, L)",
+            f"largest drift {drift:.1e}", "agrees"),
+        Row("spatial geodesic of the sheet (eq. spaGeod)", "nearly straight (S3, Fig. S3)",
+            f"turns {turn_sheet:.1f} deg in 5 s while the vehicle turns {turn_car:.0f} deg", "agrees"),
+    ]
+    return Section("geodesics", "The spatial geodesic against the active path", "S3, Fig. S3; S4",
+                   "The heavy car's path (engine), the geodesic of its spacetime metric from the same start "
+                   "(on top of it) and the sheet's own spatial geodesic (nearly straight).",
+                   [ctx.figure(fig, "geodesics.png")], rows)
+
+
+def general_metric(ctx: Context) -> Section:
+    from ..spacetime import FieldSpacetime
+
+    m = Membrane.preset("paper-D13.9")
+    field = MembraneField(m)
+    s0, s1 = initial_state(0.7, 0.3, math.pi / 2), initial_state(0.45, 2.0, math.pi / 2)
+    duration = 10.0
+    alone = simulate(field, [HEAVY], [s0], duration, sample_rate=20.0, rtol=1e-11, atol=1e-13)
+    lone_metric = FieldSpacetime.membrane(m, HEAVY, V_HEAVY)
+    lone_geo = lone_metric.vehicle_geodesic(s0, duration, sample_times=alone.times)
+    lone_gap = np.nanmax(np.hypot(*(lone_geo.plane_positions - alone.states[:, 0, :2]).T))
+    pair = simulate(field, [HEAVY, HEAVY], [s0, s1], duration, sample_rate=20.0, rtol=1e-11, atol=1e-13)
+    others = (pair.times, pair.states[:, 1:, :2], [HEAVY.mass])
+    full = FieldSpacetime.membrane(m, HEAVY, V_HEAVY, others=others).vehicle_geodesic(
+        s0, duration, sample_times=pair.times)
+    quasi = FieldSpacetime.membrane(m, HEAVY, V_HEAVY, others=others, quasi_static=True).vehicle_geodesic(
+        s0, duration, sample_times=pair.times)
+    full_gap = np.nanmax(np.hypot(*(full.plane_positions - pair.states[:, 0, :2]).T))
+    quasi_gap = np.nanmax(np.hypot(*(quasi.plane_positions - pair.states[:, 0, :2]).T))
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    ax.plot(*pair.states[:, 0, :2].T, lw=3, c="0.7", label="car 1 (coupled engine)")
+    ax.plot(*pair.states[:, 1, :2].T, lw=1, c="k", label="car 2 (moving source)")
+    ax.plot(*full.plane_positions.T, "r--", label="geodesic, time-dependent S7 metric")
+    ax.plot(*quasi.plane_positions.T, "b:", label="geodesic, quasi-static connection")
+    ax.add_patch(plt.Circle((0, 0), m.radius, fill=False))
+    ax.set(aspect="equal", xlabel="x (m)", ylabel="y (m)", title="S7 metric with a second moving car")
+    ax.legend(fontsize=7)
+    rows = [
+        Row("S7 metric alpha^2 = E^2 (1 - v^2 e^(-Cgz/v^2)), Phi^2 = ... on one car's field",
+            "its geodesics are the vehicle's paths (S7)", f"within {lone_gap:.1e} m over {duration:.0f} s", "agrees"),
+        Row("S7 with another car moving (time-dependent z)", "the same metric applies (S7, eq. metricConstraint)",
+            f"the geodesic leaves the coupled path by {full_gap:.2f} m in {duration:.0f} s", "differs",
+            "eq. metricConstraint does not hold when z depends on time: the geodesic's energy changes and "
+            "its speed is not v. Dropping the time derivatives from the connection (quasi-static) gives "
+            f"the vehicle's path to {quasi_gap:.1e} m, so the metric is an instantaneous picture"),
+    ]
+    return Section("s7", "The general metric of S7", "S7, eqs. alpha, Phi, metricConstraint",
+                   "A heavy car near a second one: the coupled engine's path, the geodesic of the "
+                   "time-dependent S7 metric and the geodesic of its quasi-static connection.",
+                   [ctx.figure(fig, "s7.png")], rows)
+
+
+SECTIONS += [effective_potential, geodesics_section, general_metric]
