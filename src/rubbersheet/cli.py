@@ -174,3 +174,4 @@ def main():  # pragma: no cover - console entry point
 from . import commands_report  # noqa: E402,F401  (registers reproduce)
 from . import commands_analysis  # noqa: E402,F401  (registers analyze, fit, fit-membrane)
 from . import commands_spacetime  # noqa: E402,F401  (registers spacetime)
+from . import commands_sweep  # noqa: E402,F401  (registers sweep)
