@@ -121,7 +121,7 @@ def membrane(
     out.print(f"figure: {path}")
 
 
-def _simulate(scenario, output: Path, stem: str, as_json: bool):
+def _simulate(scenario, output: Path, stem: str, as_json: bool, extra=None):
     import json
 
     from . import plot
@@ -132,26 +132,52 @@ def _simulate(scenario, output: Path, stem: str, as_json: bool):
     with err.status("compiling and integrating (the first run in a process compiles for a few seconds)"):
         run, ds, summary = run_scenario(scenario)
     nc = write_netcdf(ds, output / f"{stem}.nc")
-    png = save_figure(plot.paths_figure(scenario.membrane, ds, stem), output / f"{stem}.png", dpi=120)
+    paths = plot.swarm_figure if ds.sizes["vehicle"] > 20 else plot.paths_figure
+    png = save_figure(paths(scenario.membrane, ds, stem), output / f"{stem}.png", dpi=120)
     summary["output"] = str(nc)
+    measures = extra(run, ds) if extra is not None else None  # of a built-in experiment
+    if measures:
+        summary["experiment"] = measures
     if as_json:
         print(json.dumps(summary))
     else:
         out.print(describe(summary), highlight=False)
         out.print(f"trajectory: {nc}\nfigure: {png}", highlight=False)
+        if measures:
+            out.print("\n".join(f"{k}: {v}" for k, v in measures.items()), highlight=False)
     return summary
 
 
 @app.command()
 @reports_bad_input
 def simulate(
-    scenario: Path = typer.Argument(..., help="scenario file (TOML)"),
+    scenario: Optional[Path] = typer.Argument(None, help="scenario file (TOML); or give --preset"),
     output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
     as_json: bool = typer.Option(False, "--json", help="print the JSON summary on stdout, nothing else"),
+    preset: Optional[str] = typer.Option(None, "--preset", help="a built-in scenario, e.g. "
+                                         "cohesion-m21-1.37 or controller-A4 (see --list-presets)"),
+    list_presets: bool = typer.Option(False, "--list-presets", help="list the built-in scenarios and exit"),
 ):
     """Simulate a scenario: writes the trajectory (NetCDF) and a figure of the paths."""
     from .io.scenario import load
 
+    if list_presets:
+        from .io.presets import FAMILIES, preset_names
+
+        out.print("\n".join([f"{k}: {v}" for k, v in FAMILIES.items()] + [""] + preset_names()),
+                  highlight=False)
+        return
+    if (scenario is None) == (preset is None):
+        raise InputError("simulate needs a scenario file or --preset NAME (one of them, not both); "
+                         "rubbersheet simulate --list-presets lists the presets")
+    if preset is not None:
+        from .experiments import preset_outputs
+        from .io.presets import load_preset
+
+        chosen = load_preset(preset)
+        _simulate(chosen, output, preset, as_json,
+                  extra=lambda run, ds: preset_outputs(preset, chosen, run, ds, output, preset))
+        return
     _simulate(load(scenario), output, scenario.stem, as_json)
 
 
@@ -175,3 +201,4 @@ from . import commands_report  # noqa: E402,F401  (registers reproduce)
 from . import commands_analysis  # noqa: E402,F401  (registers analyze, fit, fit-membrane)
 from . import commands_spacetime  # noqa: E402,F401  (registers spacetime)
 from . import commands_sweep  # noqa: E402,F401  (registers sweep)
+from . import commands_experiments  # noqa: E402,F401  (registers experiment)

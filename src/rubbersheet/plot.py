@@ -76,3 +76,113 @@ def paths_figure(membrane, ds, title=""):
     side.grid(alpha=0.3)
     side.legend(fontsize=8)
     return fig
+
+
+# -- many vehicles (docs/many-vehicles.md) -------------------------------------
+
+def separation_figure(result):
+    """Cohesion (paper Fig. 7c-d): separation against time for each mass ratio,
+    coupled (solid) and uncoupled (dashed), and the separation at 30 s against
+    m21. ``result``: :func:`rubbersheet.experiments.cohesion_experiment`."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
+    cmap = plt.get_cmap("viridis")
+    ratios = result["ratios"]
+    for k, (ratio, on, off) in enumerate(zip(ratios, result["coupled"], result["uncoupled"])):
+        color = cmap(k / max(len(ratios) - 1, 1))
+        left.plot(on["times"], 100 * on["separation"], color=color, lw=1.2, label=f"m21 = {ratio:.2f}")
+        left.plot(off["times"], 100 * off["separation"], color=color, lw=0.9, ls="--")
+        if on["time_to_contact"] is not None:
+            left.axvline(on["time_to_contact"], color=color, lw=0.6, ls=":")
+    left.axhline(100 * result["contact_distance"], color="red", lw=0.8, label="contact (2 R_v)")
+    left.set(xlabel="time (s)", ylabel="separation |r1 - r2| (cm)",
+             title="separation (solid: coupled, dashed: each car alone)")
+    left.grid(alpha=0.3)
+    left.legend(fontsize=7, ncol=2)
+    right.plot(ratios, [100 * on["separation_at"] for on in result["coupled"]], "o-", label="coupled")
+    right.plot(ratios, [100 * off["separation_at"] for off in result["uncoupled"]], "s--",
+               label="coupling off")
+    right.axhline(100 * result["contact_distance"], color="red", lw=0.8, label="contact")
+    at = result["coupled"][0]["at"] if result["coupled"] else 30.0
+    right.set(xlabel="mass ratio m21 = m2 / m1 (leading / trailing)",
+              ylabel=f"separation at {at:g} s (cm)", title="separation at 30 s against m21")
+    right.grid(alpha=0.3)
+    right.legend(fontsize=8)
+    return fig
+
+
+def controller_figure(result):
+    """The tilt controller (paper Fig. 8d-f): speed and tilt of the controlled
+    car against time, its path relative to the passive car (lab orientation)
+    with the exclusion circle 2 R_v, and the margin b / 2 R_v against the gain.
+    ``result``: :func:`rubbersheet.experiments.controller_experiment`."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8.4), constrained_layout=True)
+    (speed, tilt), (path, margin) = axes
+    cmap = plt.get_cmap("plasma")
+    gains = result["gains"]
+    two_rv = result["contact_distance"]
+    for k, m in enumerate(result["runs"]):
+        color = cmap(0.85 * k / max(len(gains) - 1, 1))
+        label = f"A = {m['gain']:g}" + (" (touch)" if m["touched"] else "")
+        speed.plot(m["times"], m["speed"], color=color, lw=1, label=label)
+        tilt.plot(m["times"], np.degrees(m["tilt"]), color=color, lw=1, label=label)
+        rel = m["relative"]
+        path.plot(100 * rel[:, 0], 100 * rel[:, 1], color=color, lw=1, label=label)
+        path.plot(100 * rel[0, 0], 100 * rel[0, 1], "o", color=color, ms=4)
+    tilt.axhline(result["gamma0_deg"], color="black", lw=0.8, ls="--", label="gamma0")
+    path.add_patch(plt.Circle((0, 0), 100 * two_rv, color="red", alpha=0.25, label="exclusion zone 2 R_v"))
+    path.plot(0, 0, "k+")
+    speed.set(xlabel="time (s)", ylabel="speed (m/s)", title="controlled car: speed")
+    tilt.set(xlabel="time (s)", ylabel="tilt (deg)", title="controlled car: tilt")
+    path.set(xlabel="x_c - x_p (cm)", ylabel="y_c - y_p (cm)", title="controlled car seen from the passive car")
+    path.set_aspect("equal", adjustable="datalim")
+    ratios = [m["margin"] / two_rv for m in result["runs"]]
+    margin.plot(gains, ratios, "o-")
+    margin.axhline(1.0, color="red", lw=0.8, label="contact")
+    margin.set_ylim(0.0, 1.15 * max(1.0, *ratios))
+    margin.set(xlabel="gain A", ylabel="margin b / 2 R_v", title=f"margin (gamma0 = {result['gamma0_deg']:.3g} deg)")
+    for ax in (speed, tilt, path, margin):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return fig
+
+
+def swarm_figure(membrane, ds, title=""):
+    """Many vehicles: start and end positions (top view) and the spread of r
+    against time (median and 5-95 % band)."""
+    R = membrane.radius
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    x, y = ds.x.values, ds.y.values
+    top.add_patch(plt.Circle((0, 0), R, fill=False, color="black", lw=1))
+    if membrane.has_cap:
+        top.add_patch(plt.Circle((0, 0), membrane.cap_radius, color="black"))
+    top.scatter(x[0], y[0], s=0.5, color="0.6", label="start")
+    last = np.array([np.flatnonzero(np.isfinite(col))[-1] if np.isfinite(col).any() else 0 for col in x.T])
+    top.scatter(x[last, np.arange(x.shape[1])], y[last, np.arange(x.shape[1])], s=0.5, color="C0",
+                label="end")
+    top.set_aspect("equal")
+    top.set(xlim=(-R, R), ylim=(-R, R), xlabel="x (m)", ylabel="y (m)",
+            title=title or f"{x.shape[1]} vehicles")
+    top.legend(fontsize=8, markerscale=10)
+    r = np.hypot(x, y)
+    with np.errstate(all="ignore"):
+        lo, mid, hi = np.nanpercentile(r, [5, 50, 95], axis=1)
+    side.fill_between(ds.time.values, lo, hi, alpha=0.3, label="5-95 %")
+    side.plot(ds.time.values, mid, label="median")
+    side.set(xlabel="time (s)", ylabel="r (m)", title="distance from the centre")
+    side.grid(alpha=0.3)
+    side.legend(fontsize=8)
+    return fig
+
+
+def rhs_cost_figure(costs, slopes):
+    """Cost of one right-hand side against N, log-log, per method and sheet.
+    ``costs``: {label: (N array, seconds array)}; ``slopes``: {label: fitted
+    slope of log cost against log N}."""
+    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
+    for label, (n, sec) in costs.items():
+        ax.loglog(n, sec, "o-", label=f"{label}: slope {slopes[label]:.2f}")
+    ax.set(xlabel="number of vehicles N", ylabel="one right-hand side (s)",
+           title="membrane coupling: direct sum against FMM")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return fig

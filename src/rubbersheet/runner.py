@@ -21,15 +21,24 @@ def run_scenario(scenario):
     run = simulate(MembraneField(scenario.membrane), [v.vehicle for v in setups], initial,
                    scenario.duration, speeds=[v.speed for v in setups],
                    sample_rate=scenario.sample_rate, rtol=scenario.rtol,
-                   atol=scenario.rtol * 1e-3, coupled=scenario.coupled, stop_on=scenario.stop_on)
+                   atol=scenario.rtol * 1e-3, coupled=scenario.coupled, stop_on=scenario.stop_on,
+                   contact=scenario.contact, coupling=scenario.coupling)
     names = [v.name for v in setups]
     return run, to_dataset(run, names, scenario.text), summarize(run, names, scenario.duration)
 
 
-def describe(summary) -> str:
-    """A few human lines about a run."""
+def describe(summary, max_vehicles: int = 20) -> str:
+    """A few human lines about a run (for many vehicles: the first few and a count)."""
     lines = []
-    for v in summary["vehicles"]:
+    everyone = summary["vehicles"]
+    if len(everyone) > max_vehicles:
+        outcomes = {}
+        for v in everyone:
+            outcomes[v["outcome"]] = outcomes.get(v["outcome"], 0) + 1
+        lines.append(f"{len(everyone)} vehicles: " + ", ".join(f"{k} {n}" for k, n in sorted(outcomes.items()))
+                     + f"; the first {max_vehicles // 2}:")
+        everyone = everyone[:max_vehicles // 2]
+    for v in everyone:
         prec = v["precession_deg"]
         lines.append(f"{v['name']}: {v['outcome']} at t = {v['t_end']:.2f} s, r in "
                      f"[{v['r_min']:.3f}, {v['r_max']:.3f}] m, {v['n_periapsides']} periapsides"

@@ -10,6 +10,12 @@ where ``grad z x u = z_x sin psi - z_y cos psi``. The first bracket is eomGen1/2
 (``d = -grad z``) written for the heading, so ``|velocity| = v`` holds exactly;
 the second is the centre-of-mass imbalance of S1/S2 (``|a| = k (sin theta +
 epsilon cos theta)``) for a slope of any direction. docs/dynamics.md derives it.
+
+:func:`make_rhs` asks the field for one vehicle's slope at a time;
+:func:`make_group_rhs` takes all slopes from one call (a direct sum or the
+FMM, engine.coupling) and can move rigid groups of touching vehicles
+together; :func:`system_events` has one contact event for all pairs
+(docs/many-vehicles.md).
 """
 
 from __future__ import annotations
@@ -17,9 +23,11 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
 
 from ..physics.speed import MIN_SPEED_FRACTION
 from ..physics.vehicle import GRAVITY
+from .contact import min_gap, rigid_groups
 from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, NP, RADIUS, SPEED, TURNING
 
 
@@ -94,3 +102,108 @@ def vehicle_events(t, y, shared, run, out):
             d = math.hypot(y[3 * i] - y[3 * j], y[3 * i + 1] - y[3 * j + 1])
             out[k] = d - (run[NP * i + RADIUS] + run[NP * j + RADIUS])
             k += 1
+
+
+# -- many vehicles: all slopes at once, rigid groups, one contact event ----------
+
+def per_vehicle_slopes(slope_kernel):
+    """``slopes(t, y, run, data, out)`` filling ``out[i] = grad z_i`` (N, 2) from a
+    field's per-vehicle slope kernel (any field)."""
+
+    @nb.njit
+    def slopes(t, y, run, data, out):
+        for i in range(y.shape[0] // 3):
+            out[i, 0], out[i, 1] = slope_kernel(t, i, y, run, data)
+
+    return slopes
+
+
+def per_vehicle_heights(height_kernel):
+    """``heights(t, y, run, data, z, grad)`` from a field's per-vehicle height kernel."""
+
+    @nb.njit
+    def heights(t, y, run, data, z, grad):
+        for i in range(y.shape[0] // 3):
+            z[i], grad[i, 0], grad[i, 1] = height_kernel(t, i, y, run, data)
+
+    return heights
+
+
+def make_group_rhs(slopes_kernel, speed_kernel, cohere):
+    """The right-hand side of :func:`make_rhs` with all slopes computed in one
+    call (``slopes_kernel``: direct sum or FMM, engine.coupling) and, if
+    ``cohere``, the members of rigid groups moved rigidly
+    (:func:`rubbersheet.engine.contact.rigid_groups`; ``shared[2]`` holds the
+    group labels, ``shared[3]`` their number)."""
+
+    @nb.njit
+    def rhs(t, y, shared, run, dydt):
+        data = shared[0]
+        n = y.shape[0] // 3
+        grad = np.empty((n, 2))
+        slopes_kernel(t, y, run, data, grad)
+        for i in range(n):
+            zx, zy = grad[i, 0], grad[i, 1]
+            b = NP * i
+            v = speed_kernel(t, math.atan(math.hypot(zx, zy)), _speed_params(run, b))
+            v = max(v, MIN_SPEED_FRACTION * run[b + SPEED])
+            c, s = math.cos(y[3 * i + 2]), math.sin(y[3 * i + 2])
+            dydt[3 * i] = v * c
+            dydt[3 * i + 1] = v * s
+            dydt[3 * i + 2] = run[b + TURNING] * GRAVITY / v * (
+                (zx * s - zy * c) + run[b + BIAS] * (zx * c + zy * s))
+        if cohere:
+            rigid_groups(y, dydt, shared[2], shared[3])
+
+    return rhs
+
+
+def make_group_observer(heights_kernel, speed_kernel):
+    """:func:`make_observer` with all heights computed in one call."""
+
+    @nb.njit
+    def observe(t, y, shared, run, out):
+        n = y.shape[0] // 3
+        z = np.empty(n)
+        grad = np.empty((n, 2))
+        heights_kernel(t, y, run, shared[0], z, grad)
+        for i in range(n):
+            tilt = math.atan(math.hypot(grad[i, 0], grad[i, 1]))
+            b = NP * i
+            v = speed_kernel(t, tilt, _speed_params(run, b))
+            out[i, 0] = z[i]
+            out[i, 1] = max(v, MIN_SPEED_FRACTION * run[b + SPEED])
+            out[i, 2] = tilt
+
+    return observe
+
+
+# bounds passed to system_events (shared[1]): frame and cap radii as in
+# field.bounds, then whether apsides are tracked
+BOUND_FRAME, BOUND_CAP, BOUND_APSIDES = 0, 1, 2
+
+
+@nb.njit(cache=True)
+def system_events(t, y, shared, run, out):
+    """Event functions for any number of vehicles.
+
+    Per vehicle as :func:`vehicle_events` (``APSIS`` only where
+    ``shared[1][BOUND_APSIDES]`` is set; else a constant 1). Then, where
+    ``out`` has room for it, one contact event for all pairs: the smallest gap
+    between vehicles not in one rigid group (``shared[2]``), found on a grid
+    (:func:`rubbersheet.engine.contact.min_gap`).
+    """
+    bounds = shared[1]
+    frame, cap = bounds[BOUND_FRAME], bounds[BOUND_CAP]
+    apsides = bounds[BOUND_APSIDES] > 0.0
+    n = y.shape[0] // 3
+    for i in range(n):
+        x0, y0, psi = y[3 * i], y[3 * i + 1], y[3 * i + 2]
+        r = math.hypot(x0, y0)
+        a = run[NP * i + RADIUS]
+        e = EVENTS_PER_VEHICLE * i
+        out[e + CAP] = r - (cap + a) if cap > 0.0 else 1.0
+        out[e + FRAME] = (frame - a) - r if frame < math.inf else 1.0
+        out[e + APSIS] = x0 * math.cos(psi) + y0 * math.sin(psi) if apsides else 1.0
+    if out.shape[0] > EVENTS_PER_VEHICLE * n:
+        out[EVENTS_PER_VEHICLE * n] = min_gap(y, run, shared[2])

@@ -15,12 +15,16 @@ import numpy as np
 
 from ..physics.speed import SPEED_PARAMS, SpeedLaw, constant, constant_speed, tilt_controlled_speed
 from ..physics.vehicle import Vehicle
-from . import dopri
-from .dynamics import make_observer, make_rhs, vehicle_events
+from . import contact as contact_mod
+from . import coupling as coupling_mod
+from . import dopri, swarm
+from .dynamics import (make_group_observer, make_group_rhs, make_observer, make_rhs, per_vehicle_heights,
+                       per_vehicle_slopes, system_events)
 from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MASS, NP, RADIUS, SPEED, TURNING
 
 OUTCOMES = ("running", "cap", "frame", "contact")
 STOP_REASONS = ("cap", "frame", "contact")
+CONTACT_MODES = ("stop", "cohere")
 
 _COMPILED: dict = {}
 
@@ -30,6 +34,22 @@ def compiled(field, speed_kernel):
     key = (field.slope, field.height, speed_kernel)
     if key not in _COMPILED:
         _COMPILED[key] = (make_rhs(field.slope, speed_kernel), make_observer(field.height, speed_kernel))
+    return _COMPILED[key]
+
+
+def compiled_group(field, speed_kernel, method: str, cohere: bool):
+    """The all-vehicles rhs and observer (engine.dynamics.make_group_rhs) for a
+    coupling method (``per-vehicle``, ``direct``, ``fmm``), compiled once."""
+    key = (field.slope, field.height, speed_kernel, method, bool(cohere))
+    if key not in _COMPILED:
+        if method == "direct":
+            slopes, heights = coupling_mod.direct_slopes, coupling_mod.direct_heights
+        elif method == "fmm":
+            slopes, heights = coupling_mod.fmm_slopes, coupling_mod.fmm_heights
+        else:
+            slopes, heights = per_vehicle_slopes(field.slope), per_vehicle_heights(field.height)
+        _COMPILED[key] = (make_group_rhs(slopes, speed_kernel, bool(cohere)),
+                          make_group_observer(heights, speed_kernel))
     return _COMPILED[key]
 
 
@@ -64,12 +84,13 @@ def pack_vehicles(vehicles: Sequence[Vehicle], params: Sequence[tuple]) -> np.nd
 
 
 def terminal_flags(n_vehicles: int, coupled: bool, stop_on: Sequence[str]) -> np.ndarray:
-    """Which events end a run: per vehicle (cap, frame, apsis), then pairs."""
+    """Which events end a run: per vehicle (cap, frame, apsis), then one
+    contact event for all pairs (coupled systems of two or more vehicles)."""
     unknown = set(stop_on) - set(STOP_REASONS)
     if unknown:
         raise ValueError(f"stop_on = {sorted(unknown)} is not allowed: choose from {list(STOP_REASONS)}")
     n = n_vehicles if coupled else 1
-    flags = np.zeros(EVENTS_PER_VEHICLE * n + n * (n - 1) // 2, dtype=np.bool_)
+    flags = np.zeros(EVENTS_PER_VEHICLE * n + (1 if n > 1 else 0), dtype=np.bool_)
     flags[CAP:EVENTS_PER_VEHICLE * n:EVENTS_PER_VEHICLE] = "cap" in stop_on
     flags[FRAME:EVENTS_PER_VEHICLE * n:EVENTS_PER_VEHICLE] = "frame" in stop_on
     flags[EVENTS_PER_VEHICLE * n:] = "contact" in stop_on
@@ -84,7 +105,16 @@ class Run:
     the fixed rate, NaN for a vehicle after its run ended; ``observed``
     (n_samples, N, 3: z, speed, tilt); per vehicle: ``outcome``, ``t_end``,
     ``final`` state, and ``apsides`` (list of arrays with columns t, r, phi,
-    kind (+1 periapsis, -1 apoapsis), orbit sense (+1 ccw)).
+    kind (+1 periapsis, -1 apoapsis), orbit sense (+1 ccw); empty for systems
+    of more than ``swarm.APSIDES_MAX`` vehicles). ``contacts``: one
+    ``(t, i, j)`` per pair that touched (the run ended there with
+    ``contact = "stop"``; they went on as one rigid group with ``"cohere"``);
+    ``groups``: the final rigid-group label of each vehicle (-1: alone);
+    ``coupling``: the method that coupled the vehicles; ``contact_events``:
+    how often some gap closed to zero (contacts that did not stop the run
+    included, when ``"contact"`` is not in ``stop_on``; -1: not watched, for
+    more than ``swarm.APSIDES_MAX`` vehicles whose contacts neither stop nor
+    join).
     """
 
     times: np.ndarray
@@ -95,11 +125,16 @@ class Run:
     final: np.ndarray
     apsides: list
     n_steps: np.ndarray
+    contacts: list = dataclasses.field(default_factory=list)
+    groups: np.ndarray = None
+    coupling: str = "per-vehicle"
+    contact_events: int = 0
 
 
 def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, speeds=None,
              sample_rate: float = 120.0, rtol: float = 1e-9, atol: float = 1e-12, coupled: bool = True,
-             stop_on: Sequence[str] = STOP_REASONS, max_steps: int = 10_000_000) -> Run:
+             stop_on: Sequence[str] = STOP_REASONS, max_steps: int = 10_000_000, contact: str = "stop",
+             coupling: str = "auto") -> Run:
     """Drive vehicles on a field for ``duration`` seconds.
 
     Parameters
@@ -115,6 +150,19 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
     coupled : bool
         True: one system, every vehicle loading the membrane the others feel.
         False: each vehicle alone on the sheet, run in parallel.
+    contact : {"stop", "cohere"}
+        ``stop``: a contact is an event like the others (it ends the run when
+        ``"contact"`` is in ``stop_on``). ``cohere``: touching vehicles go on
+        as one rigid group (docs/many-vehicles.md); ``stop_on`` then governs
+        only the cap and the frame.
+    coupling : {"auto", "direct", "fmm"}
+        How the coupled vehicles' slopes are summed (engine.swarm): by
+        default the field's own kernel up to 16 vehicles (as before), a
+        parallel direct sum below 8000, the fast multipole method from there.
+
+    Raises ValueError for bad input: coupled vehicles that overlap at the
+    start, a run that would not fit in memory (with the estimate), and the
+    checks of the parameters.
     """
     initial = np.array(initial, dtype=float, ndmin=2)
     n = len(vehicles)
@@ -128,18 +176,36 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
         if not (math.isfinite(value) and ok):
             raise ValueError(f"{name} = {value!r} is not allowed: must be finite and "
                              + {"rtol": "in (0, 1)", "sample_rate": ">= 0"}.get(name, "> 0"))
+    if contact not in CONTACT_MODES:
+        raise ValueError(f"contact = {contact!r} is not allowed: choose one of {list(CONTACT_MODES)}")
+    n_samples = int(math.floor(duration * sample_rate + 1e-9)) + 1 if sample_rate > 0 else 0
+    method = swarm.coupling_method(field, n, coupled, coupling)
+    swarm.check_memory(n, n_samples, method)
     kernel, params = common_speed_kernel(speeds)
     table = pack_vehicles(vehicles, params)
-    rhs, observe = compiled(field, kernel)
-    shared = (field.data, field.bounds)
-    times = (np.arange(int(math.floor(duration * sample_rate + 1e-9)) + 1) / sample_rate
-             if sample_rate > 0 else np.zeros(0))
+    if coupled and n > 1:
+        contact_mod.check_no_overlap(initial[:, :2], table[:, RADIUS])
+    cohere = contact == "cohere" and coupled and n > 1
+    if method == "per-vehicle" and not cohere:
+        rhs, observe = compiled(field, kernel)
+    else:
+        rhs, observe = compiled_group(field, kernel, method, cohere)
+    track_apsides = n <= swarm.APSIDES_MAX or not coupled
+    bounds = np.array([field.bounds[0], field.bounds[1], 1.0 if track_apsides else 0.0])
+    groups = np.full(n if coupled else 1, -1, np.int64)
+    shared = (field.data, bounds, groups, 0)
+    times = np.arange(n_samples) / sample_rate if sample_rate > 0 else np.zeros(0)
     terminal = terminal_flags(n, coupled, stop_on)
+    if cohere:
+        terminal[EVENTS_PER_VEHICLE * n] = True
+    elif coupled and n > swarm.APSIDES_MAX and "contact" not in stop_on:
+        # contacts neither stop nor join: for many vehicles, do not log them
+        # (each logged event stores the whole state)
+        terminal = terminal[:EVENTS_PER_VEHICLE * n]
     if coupled:
-        r = dopri.integrate(rhs, vehicle_events, initial.ravel().copy(), 0.0, float(duration), shared,
-                            table.ravel().copy(), times, rtol, atol, terminal, max_steps, 1e-12, 0.0)
-        return _coupled_run(r, times, n, table, shared, observe)
-    r = dopri.integrate_batch(rhs, vehicle_events, initial.copy(), 0.0, float(duration), shared,
+        return _coupled_segments(rhs, observe, initial.ravel().copy(), float(duration), shared, table,
+                                 times, rtol, atol, terminal, max_steps, n, cohere, method)
+    r = dopri.integrate_batch(rhs, system_events, initial.copy(), 0.0, float(duration), shared,
                               table.copy(), times, rtol, atol, terminal, max_steps, 1e-12, 0.0)
     return _batch_run(r, times, n, table, shared, observe)
 
@@ -161,8 +227,9 @@ def _observe(times, states, table, shared, observe, n_vehicles):
     return out
 
 
-def _outcome_of(ev_index, terminal_index, n):
-    """Outcome of each vehicle from the last (terminal) event of a system."""
+def _outcome_of(ev_index, terminal_index, n, touching=()):
+    """Outcome of each vehicle from the last (terminal) event of a system;
+    ``touching``: the pairs in contact when it was the contact event."""
     outcome = ["running"] * n
     if terminal_index is None:
         return outcome
@@ -171,10 +238,86 @@ def _outcome_of(ev_index, terminal_index, n):
         i, kind = divmod(terminal_index, EVENTS_PER_VEHICLE)
         outcome[i] = "cap" if kind == CAP else "frame"
     else:
-        pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-        for i in pairs[terminal_index - per]:
-            outcome[i] = "contact"
+        for pair in touching:
+            for i in pair:
+                outcome[i] = "contact"
     return outcome
+
+
+def _touching(y, table, groups):
+    """Pairs (i, j) not in one group that touch in state y (to TOUCH_TOLERANCE);
+    the closest pair if none is that close."""
+    n = table.shape[0]
+    pos = y.reshape(n, 3)[:, :2].copy()
+    radii = table[:, RADIUS].copy()
+    pi, pj = contact_mod.touching_pairs(pos, radii, groups, contact_mod.TOUCH_TOLERANCE)
+    if pi.size == 0:
+        pi, pj = contact_mod.touching_pairs(pos, radii, groups, math.inf if n <= contact_mod.ALL_PAIRS_MAX
+                                            else 4 * radii.max())
+        if pi.size == 0:
+            return []
+        gaps = np.hypot(*(pos[pi] - pos[pj]).T) - radii[pi] - radii[pj]
+        k = int(np.argmin(gaps))
+        return [(int(pi[k]), int(pj[k]))]
+    return [(int(i), int(j)) for i, j in zip(pi, pj)]
+
+
+def _coupled_segments(rhs, observe, y0, duration, shared, table, times, rtol, atol, terminal,
+                      max_steps, n, cohere, method):
+    """Integrate one coupled system; with cohesion, restart after every contact
+    with the touching vehicles joined into rigid groups."""
+    run_params = table.ravel().copy()
+    contact_index = EVENTS_PER_VEHICLE * n
+    samples = np.full((len(times), 3 * n), np.nan)
+    logs = ([], [], [], [])
+    contacts = []
+    t, y = 0.0, y0
+    groups = shared[2]
+    n_groups = 0
+    n_steps = 0
+    isamp = 0
+    first_step = 0.0  # automatic; after a contact, the mean step of the segment before
+    while True:
+        r = dopri.integrate(rhs, system_events, y, t, duration, shared, run_params, times[isamp:], rtol,
+                            atol, terminal, max_steps - n_steps, 1e-12, first_step)
+        seg, n_filled, status, t_final, y_final, ev_index, ev_dir, ev_time, ev_state = r[:9]
+        _check_status(status)
+        samples[isamp:isamp + n_filled] = seg[:n_filled]
+        isamp += n_filled
+        for log, part in zip(logs, (ev_index, ev_dir, ev_time, ev_state)):
+            log.append(part)
+        n_steps += int(r[10])
+        terminal_index = int(ev_index[-1]) if status == 1 else None
+        touching = []
+        if terminal_index == contact_index:
+            touching = _touching(y_final, table, groups)
+            contacts.extend((float(t_final), i, j) for i, j in touching)
+        if not (cohere and terminal_index == contact_index and t_final < duration):
+            break
+        groups, n_groups = contact_mod.merged_groups(groups, touching)
+        # vehicles that touch at the restart join too (contacts at one instant)
+        while True:
+            more = [p for p in _touching(y_final, table, groups)
+                    if math.hypot(*(y_final[3 * p[0]:3 * p[0] + 2] - y_final[3 * p[1]:3 * p[1] + 2]))
+                    - table[p[0], RADIUS] - table[p[1], RADIUS] <= contact_mod.TOUCH_TOLERANCE]
+            if not more:
+                break
+            contacts.extend((float(t_final), i, j) for i, j in more)
+            groups, n_groups = contact_mod.merged_groups(groups, more)
+        shared = (shared[0], shared[1], groups, n_groups)
+        first_step = (float(t_final) - t) / max(int(r[10]), 1)
+        t, y = float(t_final), y_final.copy()
+    ev_index, ev_dir, ev_time = (np.concatenate(x) for x in logs[:3])
+    ev_state = np.concatenate(logs[3]).reshape(-1, 3 * n)
+    closing = (int(np.count_nonzero((ev_index == contact_index) & (ev_dir < 0)))
+               if terminal.size > contact_index else -1)
+    states = samples.reshape(len(times), n, 3)
+    observed = _observe(times, samples, table, shared, observe, n)
+    outcome = _outcome_of(ev_index, terminal_index, n, touching) if not (
+        cohere and terminal_index == contact_index) else ["running"] * n
+    return Run(times, states, observed, outcome, np.full(n, t_final), y_final.reshape(n, 3),
+               [_apsides(ev_index, ev_dir, ev_time, ev_state, i, n) for i in range(n)],
+               np.full(n, n_steps), contacts, np.asarray(groups).copy(), method, closing)
 
 
 def _apsides(ev_index, ev_dir, ev_time, ev_state, vehicle, n):
@@ -185,18 +328,6 @@ def _apsides(ev_index, ev_dir, ev_time, ev_state, vehicle, n):
             sense = math.copysign(1.0, x0 * math.sin(psi) - y0 * math.cos(psi))
             rows.append((t, math.hypot(x0, y0), math.atan2(y0, x0), float(d), sense))
     return np.array(rows).reshape(-1, 5)
-
-
-def _coupled_run(r, times, n, table, shared, observe):
-    samples, n_filled, status, t_final, y_final, ev_index, ev_dir, ev_time, ev_state = r[:9]
-    _check_status(status)
-    terminal_index = int(ev_index[-1]) if status == 1 else None
-    states = samples.reshape(len(times), n, 3)
-    observed = _observe(times, samples, table, shared, observe, n)
-    return Run(times, states, observed, _outcome_of(ev_index, terminal_index, n),
-               np.full(n, t_final), y_final.reshape(n, 3),
-               [_apsides(ev_index, ev_dir, ev_time, ev_state, i, n) for i in range(n)],
-               np.full(n, r[10]))
 
 
 def _batch_run(r, times, n, table, shared, observe):

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from pathlib import Path
+
+import numpy as np
 
 from ..physics import speed as speed_laws
 from ..physics.membrane import PRESETS as MEMBRANE_PRESETS, Membrane
@@ -93,8 +96,31 @@ RUN_KEYS = {
     "coupled": (bool, _any, "true or false"),
     "stop_on": (list, lambda v: all(s in ("cap", "frame", "contact") for s in v),
                 "a list of 'cap', 'frame', 'contact'"),
+    "contact": (str, lambda v: v in ("stop", "cohere"),
+                "'stop' (contact is an event; it ends the run if in stop_on) or 'cohere' "
+                "(touching vehicles go on as one rigid group)"),
+    "coupling": (str, lambda v: v in ("auto", "direct", "fmm"), "'auto', 'direct' or 'fmm'"),
 }
-RUN_DEFAULTS = dict(sample_rate=120.0, rtol=1e-9, coupled=True, stop_on=["cap", "frame", "contact"])
+RUN_DEFAULTS = dict(sample_rate=120.0, rtol=1e-9, coupled=True, stop_on=["cap", "frame", "contact"],
+                    contact="stop", coupling="auto")
+SWARM_KEYS = {
+    "count": (int, lambda v: v >= 1, "an integer >= 1"),
+    "name": (str, lambda v: v != "", "a non-empty string (the prefix of the vehicles' names)"),
+    "preset": VEHICLE_KEYS["preset"],
+    "mass": VEHICLE_KEYS["mass"],
+    "radius": VEHICLE_KEYS["radius"],
+    "com_offset": VEHICLE_KEYS["com_offset"],
+    "lateral_offset": VEHICLE_KEYS["lateral_offset"],
+    "C": VEHICLE_KEYS["C"],
+    "epsilon": VEHICLE_KEYS["epsilon"],
+    "speed": ((int, float, str), lambda v: v == "circular" if isinstance(v, str) else v > 0,
+              "a number > 0 (m/s) or 'circular' (each vehicle at its circular-orbit speed)"),
+    "r_min": (NUMBER, _nonneg, "a number >= 0 (m)"),
+    "r_max": (NUMBER, _positive, "a number > 0 (m)"),
+    "arrangement": (str, lambda v: v in ("random", "rings"), "'random' or 'rings'"),
+    "seed": (int, lambda v: v >= 0, "an integer >= 0"),
+    "heading0": (NUMBER, _any, "a number (degrees from the outward radial direction)"),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,6 +146,9 @@ class Scenario:
     stop_on: tuple[str, ...]
     text: str = ""
     source: str = "<scenario>"
+    contact: str = "stop"
+    coupling: str = "auto"
+    swarm_size: int = 0          # the last swarm_size vehicles come from the [swarm] table
 
 
 def _checked(table: dict, keys: dict, where: str, source: str) -> dict:
@@ -130,7 +159,7 @@ def _checked(table: dict, keys: dict, where: str, source: str) -> dict:
             raise ScenarioError(f"{source}: unknown key {where}.{key} (= {value!r}): allowed keys are "
                                 f"{', '.join(keys)}")
         types, check, allowed = keys[key]
-        bad_type = not isinstance(value, types) or (types is NUMBER and isinstance(value, bool))
+        bad_type = not isinstance(value, types) or (types is not bool and isinstance(value, bool))
         if bad_type or (isinstance(value, float) and not math.isfinite(value)) or not check(value):
             raise ScenarioError(f"{source}: {where}.{key} = {value!r} is not allowed: must be {allowed}")
     return table
@@ -199,23 +228,98 @@ def from_document(doc: dict, source: str = "<scenario>", text: str = "") -> Scen
     """A validated :class:`Scenario` from a parsed TOML document (a dict as
     :func:`tomllib.loads` returns it); ``text`` is kept for the outputs."""
     for key in doc:
-        if key not in ("membrane", "vehicle", "run"):
+        if key not in ("membrane", "vehicle", "run", "swarm"):
             raise ScenarioError(f"{source}: unknown key {key} (= {doc[key]!r}): allowed tables are "
-                                "membrane, vehicle, run")
+                                "membrane, vehicle, swarm, run")
     membrane = _membrane(_required(doc, "membrane", "scenario", source), source)
-    tables = _required(doc, "vehicle", "scenario", source)
-    if not isinstance(tables, list) or not tables:
+    tables = doc.get("vehicle", [])
+    if "swarm" not in doc:
+        tables = _required(doc, "vehicle", "scenario", source)
+    if not isinstance(tables, list) or (not tables and "swarm" not in doc):
         raise ScenarioError(f"{source}: vehicle = {tables!r} is not allowed: give one or more [[vehicle]] tables")
     vehicles = tuple(_vehicle(t, k, source) for k, t in enumerate(tables))
+    run = {**RUN_DEFAULTS, **_checked(doc.get("run", {}), RUN_KEYS, "run", source)}
+    duration = float(_required(run, "duration", "run", source))
+    swarm_size = 0
+    if "swarm" in doc:
+        swarm_vehicles = _swarm(doc["swarm"], membrane, vehicles, duration, float(run["sample_rate"]),
+                                bool(run["coupled"]), source)
+        swarm_size = len(swarm_vehicles)
+        vehicles = vehicles + swarm_vehicles
     names = [v.name for v in vehicles]
     if len(set(names)) != len(names):
-        raise ScenarioError(f"{source}: vehicle names {names} are not allowed: names must be unique")
-    run = {**RUN_DEFAULTS, **_checked(doc.get("run", {}), RUN_KEYS, "run", source)}
-    scenario = Scenario(membrane, vehicles, float(_required(run, "duration", "run", source)),
+        raise ScenarioError(f"{source}: vehicle names {names[:20]} are not allowed: names must be unique")
+    scenario = Scenario(membrane, vehicles, duration,
                         float(run["sample_rate"]), float(run["rtol"]), bool(run["coupled"]),
-                        tuple(run["stop_on"]), text, source)
+                        tuple(run["stop_on"]), text, source, str(run["contact"]), str(run["coupling"]),
+                        swarm_size)
     check_start(scenario)
     return scenario
+
+
+def _swarm(table: dict, membrane: Membrane, listed, duration: float, sample_rate: float, coupled: bool,
+           source: str) -> tuple[VehicleSetup, ...]:
+    """The vehicles of a [swarm] table: ``count`` equal vehicles placed at
+    random (or on rings) between ``r_min`` and ``r_max`` without overlap,
+    heading ``heading0`` (default 90 degrees: counter-clockwise), all at
+    ``speed`` or each at its circular-orbit speed (``speed = "circular"``).
+    The memory a run of that many vehicles needs is estimated first."""
+    from ..engine import swarm
+
+    table = _checked(table, SWARM_KEYS, "swarm", source)
+    count = int(_required(table, "count", "swarm", source))
+    n_samples = int(math.floor(duration * sample_rate + 1e-9)) + 1
+    try:
+        swarm.check_memory(count + len(listed), n_samples)
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: swarm.count = {count} is not allowed: {exc}") from None
+    mech = {key: table[key] for key in ("mass", "radius", "com_offset", "lateral_offset", "C", "epsilon")
+            if key in table}
+    try:
+        if "preset" in table:
+            vehicle = Vehicle.preset(table["preset"], **mech)
+        else:
+            for key in ("mass", "radius"):
+                _required(table, key, "swarm", source)
+            vehicle = Vehicle(**mech)
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: swarm: {exc}") from None
+    a = vehicle.radius
+    lo = membrane.cap_radius + a if membrane.has_cap else 0.0
+    hi = membrane.radius - a
+    r_min = float(table.get("r_min", lo))
+    r_max = float(table.get("r_max", hi))
+    if not lo <= r_min < r_max <= hi:
+        raise ScenarioError(f"{source}: swarm.r_min, swarm.r_max = {r_min!r}, {r_max!r} are not allowed: "
+                            f"the ring must lie on the sheet, {lo:.6g} <= r_min < r_max <= {hi:.6g} m")
+    try:
+        positions = swarm.swarm_positions(count, a, r_min, r_max, table.get("arrangement", "random"),
+                                          int(table.get("seed", 0)))
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    heading0 = math.radians(table.get("heading0", 90.0))
+    v = _required(table, "speed", "swarm", source)
+    if v == "circular":
+        if not coupled:
+            raise ScenarioError(f"{source}: swarm.speed = 'circular' is not allowed with run.coupled = false")
+        allp = [(s.r0 * math.cos(s.phi0), s.r0 * math.sin(s.phi0)) for s in listed] + positions.tolist()
+        masses = [s.vehicle.mass for s in listed] + [vehicle.mass] * count
+        radii = [s.vehicle.radius for s in listed] + [a] * count
+        turning = [s.vehicle.turning for s in listed] + [vehicle.turning] * count
+        try:
+            speeds = swarm.circular_speeds(membrane, allp, masses, radii, turning)[len(listed):]
+        except ValueError as exc:
+            raise ScenarioError(f"{source}: swarm: {exc}") from None
+        laws = [speed_laws.constant(float(x)) for x in speeds]
+    else:
+        laws = [speed_laws.constant(float(v))] * count
+    prefix = table.get("name", "swarm")
+    r = np.hypot(positions[:, 0], positions[:, 1])
+    phi = np.arctan2(positions[:, 1], positions[:, 0])
+    return tuple(VehicleSetup(f"{prefix}{k}", vehicle, law, float(rk), float(pk), heading0)
+                 for k, (law, rk, pk) in enumerate(zip(laws, r, phi)))
 
 
 def load(path) -> Scenario:
@@ -233,18 +337,26 @@ def start_positions(scenario: Scenario) -> list[tuple[float, float]]:
 
 
 def check_start(scenario: Scenario) -> None:
-    """Each start on the sheet and off the cap; coupled vehicles must not overlap."""
+    """Each start on the sheet and off the cap; coupled vehicles must not overlap.
+
+    Swarm vehicles lie on the sheet by construction; the overlap test runs on
+    a grid (engine.contact), so it costs O(N)."""
+    from ..engine.contact import check_no_overlap
+
     positions = start_positions(scenario)
-    for k, (setup, p) in enumerate(zip(scenario.vehicles, positions)):
+    listed = len(positions) - scenario.swarm_size
+    for k, (setup, p) in enumerate(zip(scenario.vehicles[:listed], positions)):
         try:
             scenario.membrane.check_vehicles([p], setup.vehicle.mass, setup.vehicle.radius)
         except ValueError as exc:
             raise ScenarioError(f"{scenario.source}: vehicle.{k}.r0 = {setup.r0!r} is not allowed: "
                                 f"{str(exc).split(': ', 1)[-1].split('is not allowed: ')[-1]}") from None
     if scenario.coupled and len(positions) > 1:
+        radii = [v.vehicle.radius for v in scenario.vehicles]
         try:
-            scenario.membrane.check_vehicles(positions, [v.vehicle.mass for v in scenario.vehicles],
-                                             [v.vehicle.radius for v in scenario.vehicles])
+            check_no_overlap(np.array(positions), np.array(radii))
         except ValueError as exc:
-            raise ScenarioError(f"{scenario.source}: vehicle starts: {exc}") from None
+            names = re.findall(r"positions\[(\d+)\]", str(exc))[:2]
+            who = " and ".join(f"{scenario.vehicles[int(k)].name!r}" for k in names)
+            raise ScenarioError(f"{scenario.source}: vehicle starts ({who}): {exc}") from None
 
