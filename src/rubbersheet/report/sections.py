@@ -448,3 +448,108 @@ def general_metric(ctx: Context) -> Section:
 
 
 SECTIONS += [effective_potential, geodesics_section, general_metric]
+
+
+# -- many vehicles ----------------------------------------------------------
+
+def cohesion(ctx: Context) -> Section:
+    from ..experiments import cohesion_experiment, cohesion_table
+
+    ratios = (1.0, 1.3, 1.6) if ctx.quick else (1.0, 1.1, 1.2, 1.3, 1.37, 1.4, 1.5, 1.6)
+    result = cohesion_experiment(ratios)
+    table = cohesion_table(result)
+    fig = plot.separation_figure(result)
+    falling = all(a["separation_at_30s"] > b["separation_at_30s"] for a, b in zip(table, table[1:]))
+    never_closes = all(r["min_separation_uncoupled"] >= r["initial_separation"] - 1e-9 for r in table)
+    first = table[0]
+    touched = [r for r in table if r["time_to_contact"] is not None and r["time_to_contact"] <= 30]
+    rows = [
+        Row("equal masses, paper's start (r = 0.6 m, 45 deg apart, 0.2 m/s)",
+            "no strong attraction, many transits without cohering (Fig. merge b-c, S10)",
+            f"no contact within 30 s; separation {first['initial_separation']:.3f} -> "
+            f"{first['separation_at_30s']:.3f} m", "agrees"),
+        Row("separation at 30 s against m21 in [1.0, 1.6]", "decreases as the leader gets heavier (Fig. merge d)",
+            ", ".join(f"{r['m21']:g}: {r['separation_at_30s']:.3f} m" for r in table),
+            "agrees" if falling else "differs"),
+        Row("coupling switched off (independent runs)", "the gap does not close (independent runs, Fig. merge d)",
+            "the gap never shrinks below its start" if never_closes else "the gap shrinks", "agrees" if never_closes
+            else "differs"),
+        Row("contact within 30 s", "at about 25 s for m21 = 1.30 and 12 s for 1.37 (Fig. merge)",
+            "none of the mass ratios touches within 30 s" if not touched else
+            ", ".join(f"m21 {r['m21']:g} at {r['time_to_contact']:.1f} s" for r in touched), "differs",
+            "the model attracts more weakly than the experiment: contact comes after 96-118 s and only for "
+            "m21 >= 1.5 (docs/many-vehicles.md); the model's tilts are also smaller than measured"),
+    ]
+    return Section("cohesion", "Cohesion against the mass ratio", "Attraction and cohesion; Fig. merge; Fig. coupling; S10",
+                   "Two cars on the flat sheet, the leader m21 times heavier: separation against time (coupled "
+                   "solid, independent dashed) and the separation at 30 s against m21.",
+                   [ctx.figure(fig, "cohesion.png")], rows)
+
+
+def controller(ctx: Context) -> Section:
+    from ..experiments import controller_experiment, controller_table
+
+    gains = (0.0, 2.0, 8.0) if ctx.quick else (0.0, 2.0, 4.0, 8.0)
+    paper = controller_table(controller_experiment(gains))
+    matched_result = controller_experiment(gains, matched=True)
+    matched = controller_table(matched_result)
+    fig = plot.controller_figure(matched_result)
+    growing = all(b["margin"] >= a["margin"] - 1e-9 for a, b in zip(matched, matched[1:]))
+    rows = [
+        Row("margin b against the gain A", "grows with A; A >= 4 avoids contact (Fig. escape e-f)",
+            "matched gamma0: " + ", ".join(f"A = {r['gain']:g}: {r['margin']:.3f} m"
+                                            + (" (touch)" if r["touched"] else "") for r in matched),
+            "agrees" if growing else "differs",
+            f"with gamma0 set to the model's start tilt ({matched[0]['initial_tilt_deg']:.2f} deg)"),
+        Row("the paper's gamma0 = 15 deg", "v = v0 at the start (Fig. escape b-d)",
+            f"start tilt {paper[0]['initial_tilt_deg']:.2f} deg, so the leader starts at "
+            f"{paper[-1]['initial_speed']:.4f} m/s for A = {paper[-1]['gain']:g}; every gain touches", "differs",
+            "the model's tilt at r = 0.6 m is about half the IMU's reading, so with gamma0 = 15 deg the "
+            "controller slows the leader and the trailer runs into it; the margin then stays 2 R_v"),
+    ]
+    return Section("controller", "The tilt controller's margin against its gain",
+                   "Controlling cohesion between multiple vehicles; Fig. escape",
+                   "The controlled leader (0.18 kg, v0 = 0.15 m/s) and a passive trailer (0.11 m/s): speed and tilt "
+                   "of the leader, its path in the trailer's frame and the margin b / 2R_v against A "
+                   "(gamma0 matched to the model's start tilt).",
+                   [ctx.figure(fig, "controller.png")], rows)
+
+
+def beyond_the_paper(ctx: Context) -> Section:
+    import time as _time
+
+    from ..engine.fields import MembraneField as _Field
+
+    m = Membrane.preset("paper-D13.9")
+    n_r, n_h = (12, 9) if ctx.quick else (40, 31)
+    r0s = np.linspace(0.25, 1.05, n_r)
+    headings = np.radians(np.linspace(40, 140, n_h))
+    starts = [initial_state(r, 0.0, h) for r in r0s for h in headings]
+    t = _time.perf_counter()
+    batch = simulate(_Field(m), [HEAVY] * len(starts), starts, 120.0, sample_rate=0, coupled=False)
+    elapsed = _time.perf_counter() - t
+    prec = np.array([math.degrees(p) if (p := precession_per_period(a)) is not None and o == "running"
+                     else np.nan for a, o in zip(batch.apsides, batch.outcome)]).reshape(n_r, n_h)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    mesh = ax.pcolormesh(np.degrees(headings), r0s, prec, shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="precession per radial period (deg)")
+    ax.set(xlabel="initial heading (deg)", ylabel="r0 (m)", title="predicted precession map, D = 13.9 cm")
+    outcomes = ", ".join(f"{batch.outcome.count(k)} {k}" for k in sorted(set(batch.outcome)))
+    rows = [
+        Row("precession over the whole (r0, heading) plane, 120 s each", "measured along trajectories (Fig. precession c)",
+            f"{len(starts)} simulated starts in {elapsed:.1f} s ({outcomes})", "new",
+            "compilation excluded; the paper's map needs one recording per start"),
+        Row("the cap's effect on a car's own dent", "not modelled (disc formula, S9)",
+            "exact annulus Green's function (repeated images); the dent is pinned near the cap", "new"),
+        Row("swarms", "two vehicles", "thousands of vehicles coupled by direct sum or FMM "
+            "(rubbersheet simulate --preset swarm-1000; docs/many-vehicles.md)", "new"),
+        Row("fitting the model to recordings", "C fitted to k against tilt (S1)",
+            "C, epsilon, lambda or speed fitted to whole trajectories (rubbersheet fit; docs/analysis.md)", "new"),
+    ]
+    return Section("beyond", "Beyond the paper", "what rubbersheet adds",
+                   "A predicted precession map of the heavy car over start radius and heading: every start simulated "
+                   "for 120 s (white: the car reached the cap or the frame).",
+                   [ctx.figure(fig, "beyond.png")], rows)
+
+
+SECTIONS += [cohesion, controller, beyond_the_paper]
