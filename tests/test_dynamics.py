@@ -221,3 +221,14 @@ def test_tilt_controller_speeds_up_with_tilt():
     assert law(0.0, 0.0) == pytest.approx(0.15 * speed_laws.MIN_SPEED_FRACTION)
     with pytest.raises(ValueError, match="gamma0"):
         speed_laws.tilt_controller(0.15, 4.0, 0.0)
+
+
+def test_progress_does_not_change_a_batch():
+    starts = [initial_state(0.3 + 0.02 * k, 0.0, math.radians(60 + 3 * k)) for k in range(25)]
+    seen = []
+    shown = simulate(FIELD, [HEAVY] * 25, starts, 30.0, sample_rate=4.0, coupled=False, progress=seen.append)
+    plain = simulate(FIELD, [HEAVY] * 25, starts, 30.0, sample_rate=4.0, coupled=False)
+    assert seen[-1] == 1.0 and len(seen) > 5 and seen == sorted(seen)
+    np.testing.assert_array_equal(shown.states, plain.states)
+    for a, b in zip(shown.apsides, plain.apsides):
+        np.testing.assert_array_equal(a, b)

@@ -5,6 +5,7 @@ Bad input ends with one line on stderr naming what is wrong and exit code 2.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import sys
@@ -13,6 +14,7 @@ from typing import Optional
 
 import typer
 from rich.console import Console
+from rich.progress import TextColumn
 from rich.table import Table
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -121,6 +123,17 @@ def membrane(
     out.print(f"figure: {path}")
 
 
+@contextlib.contextmanager
+def run_progress(description: str):
+    """A progress bar on stderr; yields ``advance(fraction)``."""
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TaskProgressColumn, TimeElapsedColumn
+
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
+                  TimeElapsedColumn(), console=err, transient=True) as bar:
+        task = bar.add_task(description, total=1.0)
+        yield lambda fraction: bar.update(task, completed=fraction)
+
+
 def _simulate(scenario, output: Path, stem: str, as_json: bool, extra=None):
     import json
 
@@ -129,8 +142,8 @@ def _simulate(scenario, output: Path, stem: str, as_json: bool, extra=None):
     from .io.trajectory import write_netcdf
     from .runner import describe, run_scenario
 
-    with err.status("compiling and integrating (the first run in a process compiles for a few seconds)"):
-        run, ds, summary = run_scenario(scenario)
+    with run_progress("simulating (the first run in a process compiles for a few seconds)") as advance:
+        run, ds, summary = run_scenario(scenario, progress=advance)
     nc = write_netcdf(ds, output / f"{stem}.nc")
     paths = plot.swarm_figure if ds.sizes["vehicle"] > 20 else plot.paths_figure
     png = save_figure(paths(scenario.membrane, ds, stem), output / f"{stem}.png", dpi=120)

@@ -10,11 +10,12 @@ from .engine.simulate import initial_state, simulate
 from .io.trajectory import to_dataset
 
 
-def run_scenario(scenario):
+def run_scenario(scenario, progress=None):
     """Simulate a validated :class:`~rubbersheet.io.scenario.Scenario`.
 
     Returns ``(run, dataset, summary)``; the summary's ``output`` is empty
-    until the caller writes the files.
+    until the caller writes the files. ``progress(fraction)``: see
+    :func:`~rubbersheet.engine.simulate.simulate`.
     """
     setups = scenario.vehicles
     initial = [initial_state(v.r0, v.phi0, v.heading0) for v in setups]
@@ -22,7 +23,7 @@ def run_scenario(scenario):
                    scenario.duration, speeds=[v.speed for v in setups],
                    sample_rate=scenario.sample_rate, rtol=scenario.rtol,
                    atol=scenario.rtol * 1e-3, coupled=scenario.coupled, stop_on=scenario.stop_on,
-                   contact=scenario.contact, coupling=scenario.coupling)
+                   contact=scenario.contact, coupling=scenario.coupling, progress=progress)
     names = [v.name for v in setups]
     return run, to_dataset(run, names, scenario.text), summarize(run, names, scenario.duration)
 

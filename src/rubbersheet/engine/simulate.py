@@ -22,6 +22,8 @@ from .dynamics import (make_group_observer, make_group_rhs, make_observer, make_
                        per_vehicle_slopes, system_events)
 from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MASS, NP, RADIUS, SPEED, TURNING
 
+SEGMENT = 1.0  # s: coupled systems summed as a group are integrated in segments this long
+
 OUTCOMES = ("running", "cap", "frame", "contact")
 STOP_REASONS = ("cap", "frame", "contact")
 CONTACT_MODES = ("stop", "cohere")
@@ -134,7 +136,7 @@ class Run:
 def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, speeds=None,
              sample_rate: float = 120.0, rtol: float = 1e-9, atol: float = 1e-12, coupled: bool = True,
              stop_on: Sequence[str] = STOP_REASONS, max_steps: int = 10_000_000, contact: str = "stop",
-             coupling: str = "auto") -> Run:
+             coupling: str = "auto", progress=None) -> Run:
     """Drive vehicles on a field for ``duration`` seconds.
 
     Parameters
@@ -159,6 +161,11 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
         How the coupled vehicles' slopes are summed (engine.swarm): by
         default the field's own kernel up to 16 vehicles (as before), a
         parallel direct sum below 8000, the fast multipole method from there.
+    progress : callable, optional
+        ``progress(fraction)`` is called as the run advances. Systems summed
+        as a group (more than 16 coupled vehicles) are always integrated in
+        segments of ``SEGMENT`` seconds, so their results do not depend on
+        whether progress is shown; batches report per chunk of runs.
 
     Raises ValueError for bad input: coupled vehicles that overlap at the
     start, a run that would not fit in memory (with the estimate), and the
@@ -203,11 +210,48 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
         # (each logged event stores the whole state)
         terminal = terminal[:EVENTS_PER_VEHICLE * n]
     if coupled:
+        segment = SEGMENT if method != "per-vehicle" else math.inf
         return _coupled_segments(rhs, observe, initial.ravel().copy(), float(duration), shared, table,
-                                 times, rtol, atol, terminal, max_steps, n, cohere, method)
-    r = dopri.integrate_batch(rhs, system_events, initial.copy(), 0.0, float(duration), shared,
-                              table.copy(), times, rtol, atol, terminal, max_steps, 1e-12, 0.0)
+                                 times, rtol, atol, terminal, max_steps, n, cohere, method, segment,
+                                 progress or (lambda fraction: None))
+    r = _batch_in_chunks(rhs, initial, float(duration), shared, table, times, rtol, atol, terminal,
+                         max_steps, progress)
     return _batch_run(r, times, n, table, shared, observe)
+
+
+def _batch_in_chunks(rhs, initial, duration, shared, table, times, rtol, atol, terminal, max_steps,
+                     progress):
+    """integrate_batch over all runs, or in about 20 chunks of runs when
+    progress is shown (each run is computed alone: the results are the same)."""
+    n = len(initial)
+    step = n if progress is None else max(1, -(-n // 20))
+    parts = []
+    for start in range(0, n, step):
+        stop = min(n, start + step)
+        parts.append(dopri.integrate_batch(rhs, system_events, initial[start:stop].copy(), 0.0, duration,
+                                           shared, table[start:stop].copy(), times, rtol, atol, terminal,
+                                           max_steps, 1e-12, 0.0))
+        if progress:
+            progress(stop / n)
+    if len(parts) == 1:
+        return parts[0]
+    fills = {"ev_index": -1, "ev_dir": 0}
+    return tuple(_stack_padded([p[k] for p in parts], fills.get(name, np.nan))
+                 for k, name in enumerate(dopri.RESULT_FIELDS))
+
+
+def _stack_padded(arrays, fill):
+    """Concatenate per-run arrays along the run axis, padding event logs
+    (axis 1) with the batch's fill value."""
+    arrays = [np.asarray(a) for a in arrays]
+    if arrays[0].ndim < 2 or all(a.shape[1:] == arrays[0].shape[1:] for a in arrays):
+        return np.concatenate(arrays)
+    width = max(a.shape[1] for a in arrays)
+    out = []
+    for a in arrays:
+        pad = np.full((a.shape[0], width - a.shape[1]) + a.shape[2:], fill, dtype=a.dtype)
+        out.append(np.concatenate([a, pad], axis=1))
+    return np.concatenate(out)
 
 
 def _check_status(status):
@@ -263,9 +307,10 @@ def _touching(y, table, groups):
 
 
 def _coupled_segments(rhs, observe, y0, duration, shared, table, times, rtol, atol, terminal,
-                      max_steps, n, cohere, method):
-    """Integrate one coupled system; with cohesion, restart after every contact
-    with the touching vehicles joined into rigid groups."""
+                      max_steps, n, cohere, method, segment, progress):
+    """Integrate one coupled system in segments of ``segment`` seconds; with
+    cohesion, restart after every contact with the touching vehicles joined
+    into rigid groups."""
     run_params = table.ravel().copy()
     contact_index = EVENTS_PER_VEHICLE * n
     samples = np.full((len(times), 3 * n), np.nan)
@@ -278,7 +323,9 @@ def _coupled_segments(rhs, observe, y0, duration, shared, table, times, rtol, at
     isamp = 0
     first_step = 0.0  # automatic; after a contact, the mean step of the segment before
     while True:
-        r = dopri.integrate(rhs, system_events, y, t, duration, shared, run_params, times[isamp:], rtol,
+        t_stop = min(duration, t + segment)
+        until = isamp + int(np.searchsorted(times[isamp:], t_stop, side="right"))
+        r = dopri.integrate(rhs, system_events, y, t, t_stop, shared, run_params, times[isamp:until], rtol,
                             atol, terminal, max_steps - n_steps, 1e-12, first_step)
         seg, n_filled, status, t_final, y_final, ev_index, ev_dir, ev_time, ev_state = r[:9]
         _check_status(status)
@@ -292,6 +339,11 @@ def _coupled_segments(rhs, observe, y0, duration, shared, table, times, rtol, at
         if terminal_index == contact_index:
             touching = _touching(y_final, table, groups)
             contacts.extend((float(t_final), i, j) for i, j in touching)
+        progress(float(t_final) / duration)
+        if status == 0 and t_final < duration:       # end of a segment
+            first_step = (float(t_final) - t) / max(int(r[10]), 1)
+            t, y = float(t_final), y_final.copy()
+            continue
         if not (cohere and terminal_index == contact_index and t_final < duration):
             break
         groups, n_groups = contact_mod.merged_groups(groups, touching)
