@@ -9,8 +9,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from .cli import app, err, out, reports_bad_input
 
-FULL_MINUTES = 15
-QUICK_MINUTES = 3
+FULL_MINUTES = 2
+QUICK_MINUTES = 1
 
 
 @app.command()
@@ -23,7 +23,8 @@ def reproduce(
     from .report import SECTIONS, build
 
     minutes = QUICK_MINUTES if quick else FULL_MINUTES
-    err.print(f"building {len(SECTIONS)} sections; this takes about {minutes} minutes on 2 cores")
+    err.print(f"building {len(SECTIONS)} sections; this takes about {minutes} minute{'s' if minutes > 1 else ''} "
+              "on 2 cores (measured: quick 30 s, full 35 s warm; compiling adds about 30 s)")
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=err) as bar:
         task = bar.add_task("report", total=len(SECTIONS))
