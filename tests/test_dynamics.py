@@ -232,3 +232,13 @@ def test_progress_does_not_change_a_batch():
     np.testing.assert_array_equal(shown.states, plain.states)
     for a, b in zip(shown.apsides, plain.apsides):
         np.testing.assert_array_equal(a, b)
+
+
+def test_both_integrators_agree_on_an_orbit():
+    start = [initial_state(0.7, 0.0, math.radians(75))]
+    a = simulate(FIELD, [HEAVY], start, 60.0, sample_rate=1.0, rtol=1e-11, atol=1e-13)
+    b = simulate(FIELD, [HEAVY], start, 60.0, sample_rate=1.0, rtol=1e-11, atol=1e-13, integrator="dop853")
+    np.testing.assert_allclose(a.states[:, 0, :2], b.states[:, 0, :2], atol=1e-8)
+    assert len(a.apsides[0]) == len(b.apsides[0])
+    with pytest.raises(ValueError, match="integrator"):
+        simulate(FIELD, [HEAVY], start, 1.0, integrator="euler")

@@ -23,7 +23,8 @@ def run_scenario(scenario, progress=None):
                    scenario.duration, speeds=[v.speed for v in setups],
                    sample_rate=scenario.sample_rate, rtol=scenario.rtol,
                    atol=scenario.rtol * 1e-3, coupled=scenario.coupled, stop_on=scenario.stop_on,
-                   contact=scenario.contact, coupling=scenario.coupling, progress=progress)
+                   contact=scenario.contact, coupling=scenario.coupling, progress=progress,
+                   integrator=scenario.integrator)
     names = [v.name for v in setups]
     return run, to_dataset(run, names, scenario.text), summarize(run, names, scenario.duration)
 

@@ -37,6 +37,19 @@ def _speed_params(run, b):
     return (run[b + SPEED], run[b + SPEED + 1], run[b + SPEED + 2], run[b + SPEED + 3])
 
 
+@nb.njit(inline="always")
+def vehicle_rates(t, i, zx, zy, y, run, dydt, speed_kernel):
+    """dx/dt, dy/dt, dpsi/dt of vehicle i given grad z_i = (zx, zy): the
+    equations of the module docstring (eomGen1/2 with the S1 imbalance)."""
+    b = NP * i
+    v = speed_kernel(t, math.atan(math.hypot(zx, zy)), _speed_params(run, b))
+    v = max(v, MIN_SPEED_FRACTION * run[b + SPEED])
+    c, s = math.cos(y[3 * i + 2]), math.sin(y[3 * i + 2])
+    dydt[3 * i] = v * c
+    dydt[3 * i + 1] = v * s
+    dydt[3 * i + 2] = run[b + TURNING] * GRAVITY / v * ((zx * s - zy * c) + run[b + BIAS] * (zx * c + zy * s))
+
+
 def make_rhs(slope_kernel, speed_kernel):
     """Compile the right-hand side ``rhs(t, y, shared, run, dydt)`` for a
     field's slope kernel and a speed law; ``shared = (field data, bounds)``."""
@@ -46,14 +59,7 @@ def make_rhs(slope_kernel, speed_kernel):
         data = shared[0]
         for i in range(y.shape[0] // 3):
             zx, zy = slope_kernel(t, i, y, run, data)
-            b = NP * i
-            v = speed_kernel(t, math.atan(math.hypot(zx, zy)), _speed_params(run, b))
-            v = max(v, MIN_SPEED_FRACTION * run[b + SPEED])
-            c, s = math.cos(y[3 * i + 2]), math.sin(y[3 * i + 2])
-            dydt[3 * i] = v * c
-            dydt[3 * i + 1] = v * s
-            dydt[3 * i + 2] = run[b + TURNING] * GRAVITY / v * (
-                (zx * s - zy * c) + run[b + BIAS] * (zx * c + zy * s))
+            vehicle_rates(t, i, zx, zy, y, run, dydt, speed_kernel)
 
     return rhs
 
@@ -144,14 +150,7 @@ def make_group_rhs(slopes_kernel, speed_kernel, cohere):
         slopes_kernel(t, y, run, data, grad)
         for i in range(n):
             zx, zy = grad[i, 0], grad[i, 1]
-            b = NP * i
-            v = speed_kernel(t, math.atan(math.hypot(zx, zy)), _speed_params(run, b))
-            v = max(v, MIN_SPEED_FRACTION * run[b + SPEED])
-            c, s = math.cos(y[3 * i + 2]), math.sin(y[3 * i + 2])
-            dydt[3 * i] = v * c
-            dydt[3 * i + 1] = v * s
-            dydt[3 * i + 2] = run[b + TURNING] * GRAVITY / v * (
-                (zx * s - zy * c) + run[b + BIAS] * (zx * c + zy * s))
+            vehicle_rates(t, i, zx, zy, y, run, dydt, speed_kernel)
         if cohere:
             rigid_groups(y, dydt, shared[2], shared[3])
 

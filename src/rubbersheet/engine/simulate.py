@@ -17,11 +17,12 @@ from ..physics.speed import SPEED_PARAMS, SpeedLaw, constant, constant_speed, ti
 from ..physics.vehicle import Vehicle
 from . import contact as contact_mod
 from . import coupling as coupling_mod
-from . import dopri, swarm
+from . import dop853, dopri, swarm
 from .dynamics import (make_group_observer, make_group_rhs, make_observer, make_rhs, per_vehicle_heights,
                        per_vehicle_slopes, system_events)
 from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MASS, NP, RADIUS, SPEED, TURNING
 
+INTEGRATORS = {"dopri5": dopri, "dop853": dop853}
 SEGMENT = 1.0  # s: coupled systems summed as a group are integrated in segments this long
 
 OUTCOMES = ("running", "cap", "frame", "contact")
@@ -136,7 +137,7 @@ class Run:
 def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, speeds=None,
              sample_rate: float = 120.0, rtol: float = 1e-9, atol: float = 1e-12, coupled: bool = True,
              stop_on: Sequence[str] = STOP_REASONS, max_steps: int = 10_000_000, contact: str = "stop",
-             coupling: str = "auto", progress=None) -> Run:
+             coupling: str = "auto", progress=None, integrator: str = "dopri5") -> Run:
     """Drive vehicles on a field for ``duration`` seconds.
 
     Parameters
@@ -161,6 +162,9 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
         How the coupled vehicles' slopes are summed (engine.swarm): by
         default the field's own kernel up to 16 vehicles (as before), a
         parallel direct sum below 8000, the fast multipole method from there.
+    integrator : {"dopri5", "dop853"}
+        Dormand-Prince 5(4) (default) or 8(5,3); DOP853 needs about half
+        the work at rtol 1e-9 and less below (docs/performance.md).
     progress : callable, optional
         ``progress(fraction)`` is called as the run advances. Systems summed
         as a group (more than 16 coupled vehicles) are always integrated in
@@ -183,6 +187,9 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
         if not (math.isfinite(value) and ok):
             raise ValueError(f"{name} = {value!r} is not allowed: must be finite and "
                              + {"rtol": "in (0, 1)", "sample_rate": ">= 0"}.get(name, "> 0"))
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator = {integrator!r} is not allowed: choose one of {list(INTEGRATORS)}")
+    solver = INTEGRATORS[integrator]
     if contact not in CONTACT_MODES:
         raise ValueError(f"contact = {contact!r} is not allowed: choose one of {list(CONTACT_MODES)}")
     n_samples = int(math.floor(duration * sample_rate + 1e-9)) + 1 if sample_rate > 0 else 0
@@ -213,13 +220,13 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
         segment = SEGMENT if method != "per-vehicle" else math.inf
         return _coupled_segments(rhs, observe, initial.ravel().copy(), float(duration), shared, table,
                                  times, rtol, atol, terminal, max_steps, n, cohere, method, segment,
-                                 progress or (lambda fraction: None))
-    r = _batch_in_chunks(rhs, initial, float(duration), shared, table, times, rtol, atol, terminal,
+                                 progress or (lambda fraction: None), solver)
+    r = _batch_in_chunks(solver, rhs, initial, float(duration), shared, table, times, rtol, atol, terminal,
                          max_steps, progress)
     return _batch_run(r, times, n, table, shared, observe)
 
 
-def _batch_in_chunks(rhs, initial, duration, shared, table, times, rtol, atol, terminal, max_steps,
+def _batch_in_chunks(solver, rhs, initial, duration, shared, table, times, rtol, atol, terminal, max_steps,
                      progress):
     """integrate_batch over all runs, or in about 20 chunks of runs when
     progress is shown (each run is computed alone: the results are the same)."""
@@ -228,7 +235,7 @@ def _batch_in_chunks(rhs, initial, duration, shared, table, times, rtol, atol, t
     parts = []
     for start in range(0, n, step):
         stop = min(n, start + step)
-        parts.append(dopri.integrate_batch(rhs, system_events, initial[start:stop].copy(), 0.0, duration,
+        parts.append(solver.integrate_batch(rhs, system_events, initial[start:stop].copy(), 0.0, duration,
                                            shared, table[start:stop].copy(), times, rtol, atol, terminal,
                                            max_steps, 1e-12, 0.0))
         if progress:
@@ -307,7 +314,7 @@ def _touching(y, table, groups):
 
 
 def _coupled_segments(rhs, observe, y0, duration, shared, table, times, rtol, atol, terminal,
-                      max_steps, n, cohere, method, segment, progress):
+                      max_steps, n, cohere, method, segment, progress, solver):
     """Integrate one coupled system in segments of ``segment`` seconds; with
     cohesion, restart after every contact with the touching vehicles joined
     into rigid groups."""
@@ -325,7 +332,7 @@ def _coupled_segments(rhs, observe, y0, duration, shared, table, times, rtol, at
     while True:
         t_stop = min(duration, t + segment)
         until = isamp + int(np.searchsorted(times[isamp:], t_stop, side="right"))
-        r = dopri.integrate(rhs, system_events, y, t, t_stop, shared, run_params, times[isamp:until], rtol,
+        r = solver.integrate(rhs, system_events, y, t, t_stop, shared, run_params, times[isamp:until], rtol,
                             atol, terminal, max_steps - n_steps, 1e-12, first_step)
         seg, n_filled, status, t_final, y_final, ev_index, ev_dir, ev_time, ev_state = r[:9]
         _check_status(status)
