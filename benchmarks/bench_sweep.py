@@ -27,20 +27,9 @@ from pathlib import Path
 import numba
 
 from rubbersheet.sweep import parse_sweep, run_sweep
+from rubbersheet.sweep.presets import single_car_base, sweep_text
 
-TEMPLATE = """\
-title = "bench"
-[base.membrane]
-preset = "paper-D13.9"
-[[base.vehicle]]
-name = "heavy"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-[base.run]
-duration = 120.0
-[axes]
+AXES = """\
 "vehicle.0.r0" = {{start = {lo!r}, stop = 0.85, num = {n_r}}}
 "vehicle.0.heading0" = {{start = 60.0, stop = 120.0, num = 100}}
 """
@@ -49,7 +38,8 @@ duration = 120.0
 def sweep_of(n_runs, lo=0.35):
     """A sweep of about n_runs points (a multiple of 100); ``lo`` varies the
     grid so that sweeps are distinct."""
-    return parse_sweep(TEMPLATE.format(n_r=max(1, math.ceil(n_runs / 100)), lo=lo), f"<bench {n_runs}>")
+    axes = AXES.format(n_r=max(1, math.ceil(n_runs / 100)), lo=lo)
+    return parse_sweep(sweep_text("bench", single_car_base("paper-D13.9"), axes), f"<bench {n_runs}>")
 
 
 CPU = {}

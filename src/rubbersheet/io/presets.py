@@ -63,6 +63,50 @@ def _fmt(x: float) -> str:
     return f"{x:.12g}"
 
 
+def vehicle_table(name: str, speed, r0, phi0=None, mass=None, *, preset: str = "paper-heavy",
+                  table: str = "vehicle", heading0=90.0) -> str:
+    """One ``[[vehicle]]`` table (``table`` names it: ``base.vehicle`` in a
+    sweep file); the values go in as written (``str``), ``phi0`` and ``mass``
+    are left out where None."""
+    lines = [f"[[{table}]]", f'name = "{name}"', f'preset = "{preset}"']
+    if mass is not None:
+        lines.append(f"mass = {mass}")
+    lines += [f"speed = {speed}", f"r0 = {r0}"]
+    if phi0 is not None:
+        lines.append(f"phi0 = {phi0}")
+    lines.append(f"heading0 = {heading0}")
+    return "\n".join(lines) + "\n"
+
+
+def cohesion_vehicles(ratio: float, table: str = "vehicle", number=_fmt) -> str:
+    """The two cars of the cohesion experiment (paper Fig. 7), the leading one
+    ``ratio`` times the trailing car's mass; ``number`` writes the masses and
+    the azimuth."""
+    return (vehicle_table("trailing", 0.2, 0.6, 0.0, number(TRAILING_MASS), table=table) + "\n"
+            + vehicle_table("leading", 0.2, 0.6, number(COHESION_AZIMUTH), number(TRAILING_MASS * ratio),
+                            table=table))
+
+
+def controller_vehicles(gain: float, gamma0: float = PAPER_GAMMA0, table: str = "vehicle", number=_fmt,
+                        passive_mass: float | None = TRAILING_MASS) -> str:
+    """The controlled leading car (tilt controller, gain A, ``gamma0`` in
+    degrees) and the passive trailing car of the controller experiment
+    (paper Fig. 8); ``number`` writes the masses, azimuth, gain and gamma0;
+    ``passive_mass`` None leaves the passive car at its preset's mass."""
+    return (vehicle_table("controlled", 0.15, 0.6, number(CONTROLLER_AZIMUTH), number(CONTROLLED_MASS),
+                          table=table)
+            + f"""
+[{table}.controller]
+kind = "tilt"
+gain = {number(gain)}
+v0 = 0.15
+gamma0 = {number(gamma0)}
+
+"""
+            + vehicle_table("passive", 0.11, 0.4, 0.0, None if passive_mass is None else number(passive_mass),
+                            table=table))
+
+
 def cohesion_text(ratio: float, coupled: bool = True, duration: float = 30.0) -> str:
     """The TOML of the two-vehicle cohesion experiment for mass ratio m21."""
     name = f"cohesion-m21-{ratio:.2f}" + ("" if coupled else "-uncoupled")
@@ -76,24 +120,7 @@ def cohesion_text(ratio: float, coupled: bool = True, duration: float = 30.0) ->
 [membrane]
 preset = "{SHEET}"
 
-[[vehicle]]
-name = "trailing"
-preset = "paper-heavy"
-mass = {_fmt(TRAILING_MASS)}
-speed = 0.2
-r0 = 0.6
-phi0 = 0.0
-heading0 = 90.0
-
-[[vehicle]]
-name = "leading"
-preset = "paper-heavy"
-mass = {_fmt(TRAILING_MASS * ratio)}
-speed = 0.2
-r0 = 0.6
-phi0 = {COHESION_AZIMUTH:g}
-heading0 = 90.0
-
+{cohesion_vehicles(ratio)}
 [run]
 duration = {_fmt(duration)}
 sample_rate = 120.0
@@ -134,30 +161,7 @@ def controller_text(gain: float, gamma0: float | None = None, duration: float = 
 [membrane]
 preset = "{SHEET}"
 
-[[vehicle]]
-name = "controlled"
-preset = "paper-heavy"
-mass = {_fmt(CONTROLLED_MASS)}
-speed = 0.15
-r0 = 0.6
-phi0 = {CONTROLLER_AZIMUTH:g}
-heading0 = 90.0
-
-[vehicle.controller]
-kind = "tilt"
-gain = {_fmt(gain)}
-v0 = 0.15
-gamma0 = {_fmt(gamma0)}
-
-[[vehicle]]
-name = "passive"
-preset = "paper-heavy"
-mass = {_fmt(TRAILING_MASS)}
-speed = 0.11
-r0 = 0.4
-phi0 = 0.0
-heading0 = 90.0
-
+{controller_vehicles(gain, gamma0)}
 [run]
 duration = {_fmt(duration)}
 sample_rate = 120.0

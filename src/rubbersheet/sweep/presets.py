@@ -14,9 +14,10 @@ import dataclasses
 
 import numpy as np
 
+from ..io.presets import TRAILING_MASS, cohesion_vehicles, controller_vehicles, vehicle_table
 from .spec import Sweep, SweepError, parse_sweep
 
-HEAVY_MASS = 0.165  # kg, the trailing car of the two-vehicle experiments
+HEAVY_MASS = TRAILING_MASS  # kg, the trailing car of the two-vehicle experiments
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,28 +45,37 @@ def _bound(ds, name="precession_deg"):
     return ds[name].where(ds.outcome == "running")
 
 
+def sweep_text(title: str, base: str, axes: str, notes: str = "", measure: str = "") -> str:
+    """The text of a sweep file: ``title``, the comment lines ``notes``, the
+    inline ``base`` tables, the ``[axes]`` lines and the ``[measure]`` lines
+    (left out where empty)."""
+    text = f'title = "{title}"\n{notes}\n{base}\n[axes]\n{axes}'
+    return text + (f"\n[measure]\n{measure}" if measure else "")
+
+
+def single_car_base(membrane: str, name: str = "heavy", preset: str = "paper-heavy", speed=0.2, r0=0.6,
+                    duration=120.0) -> str:
+    """The inline base of a one-car sweep: the car at ``r0``, heading 90 deg,
+    on the membrane preset ``membrane``, for ``duration`` seconds."""
+    return (f'[base.membrane]\npreset = "{membrane}"\n\n'
+            + vehicle_table(name, speed, r0, preset=preset, table="base.vehicle")
+            + f"\n[base.run]\nduration = {duration}\n")
+
+
+def two_car_base(vehicles: str, duration: float) -> str:
+    """The inline base of a two-car sweep: the ``vehicles`` tables (from
+    :mod:`rubbersheet.io.presets`) on the flat sheet, sampled at 120 Hz."""
+    return (f'[base.membrane]\npreset = "paper-flat"\n\n{vehicles}'
+            f"\n[base.run]\nduration = {duration}\nsample_rate = 120.0\n")
+
+
 # ---------------------------------------------------------------- fig 2c
 
-FIG2C = """\
-title = "Precession over the initial radius and heading, D = 13.9 cm (paper fig. 2c)"
-
-[base.membrane]
-preset = "paper-D13.9"
-
-[[base.vehicle]]
-name = "heavy"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[base.run]
-duration = 120.0
-
-[axes]
-"vehicle.0.r0" = {start = 0.2, stop = 1.1, num = 91}
-"vehicle.0.heading0" = {start = 30.0, stop = 150.0, num = 61}
-"""
+FIG2C = sweep_text(
+    "Precession over the initial radius and heading, D = 13.9 cm (paper fig. 2c)",
+    single_car_base("paper-D13.9"),
+    '"vehicle.0.r0" = {start = 0.2, stop = 1.1, num = 91}\n'
+    '"vehicle.0.heading0" = {start = 30.0, stop = 150.0, num = 61}\n')
 
 
 def _fig2c(ds):
@@ -85,26 +95,11 @@ def _fig2c(ds):
 
 # ---------------------------------------------------------------- fig 2d
 
-FIG2D = """\
-title = "Precession against the initial radius, heading 90 deg, three depressions (paper fig. 2d)"
-
-[base.membrane]
-preset = "paper-D13.9"
-
-[[base.vehicle]]
-name = "heavy"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[base.run]
-duration = 120.0
-
-[axes]
-"vehicle.0.r0" = {start = 0.2, stop = 1.1, num = 91}
-"membrane.depression" = [0.053, 0.096, 0.139]
-"""
+FIG2D = sweep_text(
+    "Precession against the initial radius, heading 90 deg, three depressions (paper fig. 2d)",
+    single_car_base("paper-D13.9"),
+    '"vehicle.0.r0" = {start = 0.2, stop = 1.1, num = 91}\n'
+    '"membrane.depression" = [0.053, 0.096, 0.139]\n')
 
 
 def _fig2d(ds):
@@ -130,29 +125,14 @@ def _fig2d(ds):
 
 # ---------------------------------------------------------------- fig 5
 
-FIG5 = """\
-title = "The light car's prograde precession, D = 17 cm (paper fig. 5)"
-# The paper's light car ran at 0.11 m/s. With the turning constant from its
-# geometry the model's light car falls into the cap below about 0.17 m/s, so
-# the preset spans the speed as well; prograde orbits appear from 0.2 m/s.
-
-[base.membrane]
-preset = "paper-D17"
-
-[[base.vehicle]]
-name = "light"
-preset = "paper-light"
-speed = 0.11
-r0 = 0.69
-heading0 = 90.0
-
-[base.run]
-duration = 120.0
-
-[axes]
-"vehicle.0.r0" = {start = 0.15, stop = 0.9, num = 76}
-"vehicle.0.speed" = [0.11, 0.17, 0.2, 0.23, 0.26]
-"""
+FIG5 = sweep_text(
+    "The light car's prograde precession, D = 17 cm (paper fig. 5)",
+    single_car_base("paper-D17", "light", "paper-light", speed=0.11, r0=0.69),
+    '"vehicle.0.r0" = {start = 0.15, stop = 0.9, num = 76}\n'
+    '"vehicle.0.speed" = [0.11, 0.17, 0.2, 0.23, 0.26]\n',
+    notes="# The paper's light car ran at 0.11 m/s. With the turning constant from its\n"
+          "# geometry the model's light car falls into the cap below about 0.17 m/s, so\n"
+          "# the preset spans the speed as well; prograde orbits appear from 0.2 m/s.\n")
 
 
 def _fig5(ds):
@@ -173,44 +153,15 @@ def _fig5(ds):
 
 # ---------------------------------------------------------------- fig 7d
 
-FIG7D = f"""\
-title = "Separation at 30 s against the mass ratio m21 (paper fig. 7d)"
-# Both cars at r = 0.6 m, azimuths 0 (trailing) and 45 deg (leading), heading
-# 90 deg, 0.2 m/s; the trailing car 0.165 kg, the leading car m21 x 0.165 kg,
-# on the flat sheet; coupled (one membrane) and independent (each car alone).
-
-[base.membrane]
-preset = "paper-flat"
-
-[[base.vehicle]]
-name = "trailing"
-preset = "paper-heavy"
-mass = {HEAVY_MASS}
-speed = 0.2
-r0 = 0.6
-phi0 = 0.0
-heading0 = 90.0
-
-[[base.vehicle]]
-name = "leading"
-preset = "paper-heavy"
-mass = {HEAVY_MASS}
-speed = 0.2
-r0 = 0.6
-phi0 = 45.0
-heading0 = 90.0
-
-[base.run]
-duration = 30.0
-sample_rate = 120.0
-
-[axes]
-"vehicle.1.mass" = {{start = {HEAVY_MASS}, stop = {HEAVY_MASS * 1.6!r}, num = 25}}
-"run.coupled" = [true, false]
-
-[measure]
-separation_times = [30.0]
-"""
+FIG7D = sweep_text(
+    "Separation at 30 s against the mass ratio m21 (paper fig. 7d)",
+    two_car_base(cohesion_vehicles(1.0, "base.vehicle", repr), 30.0),
+    f'"vehicle.1.mass" = {{start = {HEAVY_MASS}, stop = {HEAVY_MASS * 1.6!r}, num = 25}}\n'
+    '"run.coupled" = [true, false]\n',
+    notes="# Both cars at r = 0.6 m, azimuths 0 (trailing) and 45 deg (leading), heading\n"
+          "# 90 deg, 0.2 m/s; the trailing car 0.165 kg, the leading car m21 x 0.165 kg,\n"
+          "# on the flat sheet; coupled (one membrane) and independent (each car alone).\n",
+    measure="separation_times = [30.0]\n")
 
 
 def _fig7d(ds):
@@ -233,45 +184,13 @@ def _fig7d(ds):
 
 # ---------------------------------------------------------------- fig 8f
 
-FIG8F = """\
-title = "Margin against the controller gain A (paper fig. 8f)"
-# The tilt-controlled leading car (0.18 kg, v0 = 0.15 m/s, gamma0 = 15 deg) at
-# r = 0.6 m, azimuth 45 deg; the passive trailing car (0.165 kg, 0.11 m/s) at
-# r = 0.4 m, azimuth 0; both heading 90 deg, on the flat sheet.
-
-[base.membrane]
-preset = "paper-flat"
-
-[[base.vehicle]]
-name = "controlled"
-preset = "paper-heavy"
-mass = 0.18
-speed = 0.15
-r0 = 0.6
-phi0 = 45.0
-heading0 = 90.0
-
-[base.vehicle.controller]
-kind = "tilt"
-gain = 0.0
-v0 = 0.15
-gamma0 = 15.0
-
-[[base.vehicle]]
-name = "passive"
-preset = "paper-heavy"
-speed = 0.11
-r0 = 0.4
-phi0 = 0.0
-heading0 = 90.0
-
-[base.run]
-duration = 60.0
-sample_rate = 120.0
-
-[axes]
-"vehicle.0.controller.gain" = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]
-"""
+FIG8F = sweep_text(
+    "Margin against the controller gain A (paper fig. 8f)",
+    two_car_base(controller_vehicles(0.0, table="base.vehicle", number=repr, passive_mass=None), 60.0),
+    '"vehicle.0.controller.gain" = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]\n',
+    notes="# The tilt-controlled leading car (0.18 kg, v0 = 0.15 m/s, gamma0 = 15 deg) at\n"
+          "# r = 0.6 m, azimuth 45 deg; the passive trailing car (0.165 kg, 0.11 m/s) at\n"
+          "# r = 0.4 m, azimuth 0; both heading 90 deg, on the flat sheet.\n")
 
 
 def _fig8f(ds):
