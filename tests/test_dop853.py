@@ -1,9 +1,11 @@
 """Tests of the compiled DOP853 integrator (rubbersheet.engine.dop853).
 
-Same API as rubbersheet.engine.dopri (see test_integrator.py); here the
-tableau (order conditions), the orders 8 / 7 of the step and of the dense
-output, and the semantics shared with dopri on the same problems. Few distinct
-right-hand sides, so few numba specialisations (~2 s each).
+Same API as rubbersheet.engine.dopri: the tests of the shared semantics
+(events, samples, batch, wrapper) run on both modules in test_integrator.py,
+whose right-hand sides are reused here. Here the tableau (order conditions),
+the orders 8 / 7 of the step and of the dense output, the comparison with
+SciPy's DOP853 and the DOP853 specific counts and non-finite handling. Few
+distinct right-hand sides, so few numba specialisations (~2 s each).
 """
 
 import functools
@@ -12,39 +14,19 @@ import math
 
 import numba as nb
 import numpy as np
-import pytest
 from scipy.integrate import DOP853, solve_ivp
 
 from rubbersheet.engine import dop853 as P
-from rubbersheet.engine import dopri
+from test_integrator import log_slope, lotka, riccati_exact  # (shared lotka: compiled once)
 
 EMPTY = np.zeros(0)
 INF = np.array([np.inf])  # riccati without NaN cutoff
 
 
 @nb.njit
-def osc(t, y, shared, run, dydt):
-    """x'' = -run[0] x."""
-    dydt[0] = y[1]
-    dydt[1] = -run[0] * y[0]
-
-
-@nb.njit
-def osc_events(t, y, shared, run, out):
-    out[0] = y[0]  # x = 0
-    out[1] = y[0] - run[1]  # x = threshold (per-run parameter)
-    out[2] = y[0] + y[1]  # state-dependent: x = -v
-    out[3] = y[1]  # v = 0: exactly 0 at t0, must not fire there
-
-
-@nb.njit
 def riccati(t, y, shared, run, dydt):
     """y' = -t y^2: y = 1 / (t^2/2 + 1/y0) from t = 0; NaN from t = run[0] on."""
     dydt[0] = -t * y[0] * y[0] if t < run[0] else np.nan
-
-
-def riccati_exact(t, t0, y0):
-    return 1.0 / ((t * t - t0 * t0) / 2.0 + 1.0 / y0)
 
 
 @nb.njit
@@ -55,25 +37,6 @@ def kepler(t, y, shared, run, dydt):
     dydt[1] = y[3]
     dydt[2] = -y[0] / r3
     dydt[3] = -y[1] / r3
-
-
-@nb.njit
-def lotka(t, y, shared, run, dydt):
-    """Lotka–Volterra; shared = (coefficients,), run unused."""
-    a, b, c, d = shared[0]
-    dydt[0] = a * y[0] - b * y[0] * y[1]
-    dydt[1] = -c * y[1] + d * y[0] * y[1]
-
-
-def run_osc(t_end, *, omega2=1.0, threshold=0.5, y0=(1.0, 0.0), terminal=(0, 0, 0, 0),
-            sample_times=EMPTY, rtol=1e-12, atol=1e-14, max_steps=100_000, first_step=0.0):
-    return P.integrate(osc, osc_events, np.array(y0, float), 0.0, t_end, (),
-                       np.array([omega2, threshold]), sample_times, rtol, atol,
-                       np.array(terminal, np.bool_), max_steps, 1e-12, first_step)
-
-
-def log_slope(x, y):
-    return np.polyfit(np.log(x), np.log(y), 1)[0]
 
 
 # ---------------------------------------------------------------- tableau
@@ -261,110 +224,6 @@ def test_rhs_evaluation_count():
     assert np.array_equal(a.y, b.y) and b.n_rhs_evals == a.n_rhs_evals + 2 * 3
 
 
-def test_array_tolerances_equal_scalar():
-    shared, _ = _lv(np.array([0.0, 1.0]), 1e-6)
-    a = P.solve(lotka, [10.0, 5.0], (0.0, 5.0), shared=shared, rtol=1e-8, atol=1e-10)
-    b = P.solve(lotka, [10.0, 5.0], (0.0, 5.0), shared=shared, rtol=np.full(2, 1e-8),
-                atol=np.full(2, 1e-10))
-    assert np.array_equal(a.y, b.y) and a.n_steps == b.n_steps
-
-
-# ----------------------------------------------------------------- events
-
-
-def _expected_osc_events(t_end):
-    """(index, direction, time) of the four osc_events for x = cos t."""
-    ev = []
-    for k in range(20):
-        ev.append((0, -1 if k % 2 == 0 else 1, math.pi / 2 + k * math.pi))
-        ev.append((2, -1 if k % 2 == 0 else 1, math.pi / 4 + k * math.pi))
-        ev.append((3, 1 if k % 2 == 0 else -1, (k + 1) * math.pi))
-        ev.append((1, -1, math.pi / 3 + 2 * k * math.pi))
-        ev.append((1, 1, 5 * math.pi / 3 + 2 * k * math.pi))
-    return sorted((e for e in ev if e[2] < t_end), key=lambda e: e[2])
-
-
-def test_events_located_within_1e9():
-    r = run_osc(20.0)
-    samples, n_filled, status, t_f, y_f, ix, dr, tm, st, n_log, n_steps, n_rej, nfev = r
-    assert status == 0 and t_f == 20.0
-    exp = _expected_osc_events(20.0)
-    assert n_log == len(exp) == ix.size > 16  # log growth exercised
-    assert list(ix) == [e[0] for e in exp] and list(dr) == [e[1] for e in exp]
-    assert np.max(np.abs(tm - [e[2] for e in exp])) < 1e-9
-    assert np.all(np.diff(tm) >= 0)
-    assert np.allclose(st[:, 0], np.cos(tm), atol=1e-10) and np.allclose(st[:, 1], -np.sin(tm), atol=1e-10)
-
-
-def test_root_finder_on_interpolant_and_time_order():
-    # Loose tolerance: long steps (h ~ 1.7) holding several events each (more
-    # events than steps); each root is still located on the interpolant to
-    # 1e-12. (At 1e-3, h ~ 2 and some pairs of sign changes cancel within a step.)
-    r = run_osc(20.0, rtol=1e-4, atol=1e-4)
-    ix, dr, tm, st, n_log, n_steps = r[5], r[6], r[7], r[8], r[9], r[10]
-    assert n_log > n_steps
-    assert np.all(np.diff(tm) >= 0)
-    assert [e[:2] for e in _expected_osc_events(20.0)] == list(zip(ix, dr))
-    g = np.choose(ix, [st[:, 0], st[:, 0] - 0.5, st[:, 0] + st[:, 1], st[:, 1]])
-    assert np.all(np.abs(g) < 1e-11)
-    assert np.all(dr * g >= 0)  # reported on the "after" side of the bracket
-
-
-def test_terminal_event_stops_at_root():
-    ts = np.linspace(0.0, 10.0, 1001)
-    r = run_osc(10.0, terminal=(0, 1, 0, 0), sample_times=ts)
-    samples, n_filled, status, t_f, y_f, ix, dr, tm, st, n_log = r[:10]
-    assert status == 1
-    assert abs(t_f - math.pi / 3) < 1e-9
-    assert list(ix) == [2, 1] and list(dr) == [-1, -1]  # x = -v at pi/4 logged first
-    assert t_f == tm[-1] and np.array_equal(y_f, st[-1])
-    assert np.allclose(y_f, [0.5, -math.sin(math.pi / 3)], atol=1e-11, rtol=0)
-    assert n_filled == np.count_nonzero(ts <= t_f)
-    assert np.all(np.isnan(samples[n_filled:]))
-    assert np.allclose(samples[:n_filled, 0], np.cos(ts[:n_filled]), atol=1e-11, rtol=0)
-    # Simultaneous events (threshold 0: events 0 and 1 coincide exactly): the
-    # non-terminal one is logged first, the stopping one last.
-    for term, order in (((0, 1, 0, 0), [2, 0, 1]), ((1, 0, 0, 0), [2, 1, 0])):
-        r = run_osc(10.0, threshold=0.0, terminal=term)
-        assert r[2] == 1 and list(r[5]) == order and r[7][1] == r[7][2] == r[3]
-    # A threshold above the amplitude never fires: integration runs to the end.
-    r = run_osc(10.0, threshold=1.5, terminal=(0, 1, 0, 0))
-    assert r[2] == 0 and 1 not in r[5]
-
-
-# ---------------------------------------------------------------- samples
-
-
-def test_samples_match_exact_solution():
-    ts = np.linspace(0.0, 20.0, 2001)  # 100 Hz, including t0 and t_end
-    r = run_osc(20.0, omega2=4.0, sample_times=ts, rtol=1e-10, atol=1e-12)
-    samples, n_filled = r[0], r[1]
-    assert n_filled == ts.size
-    assert np.array_equal(samples[0], [1.0, 0.0]) and np.array_equal(samples[-1], r[4])
-    assert np.max(np.abs(samples[:, 0] - np.cos(2 * ts))) < 1e-8
-    assert np.max(np.abs(samples[:, 1] + 2 * np.sin(2 * ts))) < 2e-8
-
-
-def test_backward_integration_and_first_step():
-    ts = np.linspace(0.0, -7.0, 71)
-    r = run_osc(-7.0, sample_times=ts, rtol=1e-10, atol=1e-12, first_step=0.05)
-    assert r[2] == 0 and r[3] == -7.0 and r[1] == ts.size
-    assert np.max(np.abs(r[0][:, 0] - np.cos(ts))) < 1e-8
-    i0 = np.flatnonzero(r[5] == 0)  # x: + to - at -pi/2, then - to + at -3 pi/2
-    assert np.allclose(r[7][i0], -(math.pi / 2 + math.pi * np.arange(i0.size)), atol=1e-8)
-    assert list(r[6][i0[:2]]) == [-1, 1]
-
-
-def test_pure_relative_tolerance_with_zero_component():
-    r = run_osc(5.0, y0=(0.0, 0.0), atol=0.0, rtol=1e-8)
-    assert r[2] == 0 and np.array_equal(r[4], [0.0, 0.0])
-
-
-def test_max_steps():
-    r = run_osc(20.0, max_steps=7)
-    assert r[2] == -1 and r[10] + r[11] == 7 and np.all(np.isfinite(r[4]))
-
-
 # ------------------------------------------------------------ non-finite
 
 
@@ -382,76 +241,3 @@ def test_finite_time_blowup_stops_with_status_minus_2():
     sol = P.solve(riccati, [-1.0], (0.0, 2.0), run=INF)  # y = 1/(t^2/2 - 1): pole at sqrt 2
     assert sol.status == -2 and np.all(np.isfinite(sol.y))
     assert abs(sol.t - math.sqrt(2.0)) < 1e-6
-
-
-# ------------------------------------------------------------------ batch
-
-
-def _batch_inputs():
-    omega2 = np.array([0.5, 1.0, 2.0, 4.0, 9.0, 16.0])
-    runs = np.column_stack([omega2, [0.5, 0.2, 1.5, -0.3, 0.9, 0.1]])
-    y0s = np.column_stack([np.linspace(1.0, 0.5, 6), np.linspace(0.0, 0.3, 6)])
-    return y0s, runs, np.linspace(0.0, 20.0, 201)
-
-
-@pytest.mark.parametrize("terminal", [(0, 0, 0, 0), (0, 1, 0, 0)])
-def test_batch_equals_sequential_bitwise(terminal):
-    y0s, runs, ts = _batch_inputs()
-    term = np.array(terminal, np.bool_)
-    b = P.integrate_batch(osc, osc_events, y0s, 0.0, 20.0, (), runs, ts, 1e-9, 1e-11, term,
-                          100_000, 1e-12)
-    assert b[5].shape[1] == b[9].max()
-    if not any(terminal):
-        assert b[9].max() > 16 and b[9].min() < b[9].max()  # log growth and padding exercised
-    else:
-        assert set(b[2]) == {0, 1}
-    for i in range(len(runs)):
-        r = P.integrate(osc, osc_events, y0s[i], 0.0, 20.0, (), runs[i], ts, 1e-9, 1e-11, term,
-                        100_000, 1e-12, 0.0)
-        m = r[9]
-        for j in (0, 4):
-            assert np.array_equal(b[j][i], r[j], equal_nan=True)
-        for j in (1, 2, 3, 9, 10, 11, 12):
-            assert b[j][i] == r[j]
-        for j in (5, 6, 7, 8):
-            assert np.array_equal(b[j][i][:m], r[j])
-        assert np.all(b[5][i][m:] == -1) and np.all(b[6][i][m:] == 0)
-        assert np.all(np.isnan(b[7][i][m:])) and np.all(np.isnan(b[8][i][m:]))
-    assert not np.array_equal(b[4][0], b[4][1])
-
-
-def test_batch_independent_of_thread_count():
-    y0s, runs, ts = _batch_inputs()
-    args = (osc, osc_events, y0s, 0.0, 20.0, (), runs, ts, 1e-9, 1e-11, np.zeros(4, np.bool_),
-            100_000, 1e-12)
-    a = P.integrate_batch(*args)
-    n = nb.get_num_threads()
-    nb.set_num_threads(1)
-    try:
-        b = P.integrate_batch(*args)
-    finally:
-        nb.set_num_threads(n)
-    assert all(np.array_equal(x, y, equal_nan=True) for x, y in zip(a, b))
-
-
-# ---------------------------------------------------------------- wrapper
-
-
-def test_solve_wrapper_and_validation():
-    sol = P.solve(osc, [1.0, 0.0], (0.0, 10.0), run=[1.0, 0.5], events=osc_events,
-                  terminal=[False, True, False, False], sample_times=[0.0, 1.0, 2.0],
-                  rtol=1e-12, atol=1e-14)
-    assert isinstance(sol, P.Solution) and P.Solution is dopri.Solution
-    assert sol.success and sol.status == 1 and sol.message == "terminal event"
-    assert abs(sol.t - math.pi / 3) < 1e-9 and sol.n_filled == 2
-    assert list(sol.event_index) == [2, 1]
-    r = run_osc(10.0, terminal=(0, 1, 0, 0), sample_times=np.array([0.0, 1.0, 2.0]))
-    assert sol.t == r[3] and np.array_equal(sol.y, r[4]) and sol.n_rhs_evals == r[12]
-    bad = [dict(rtol=0.0), dict(atol=-1.0), dict(sample_times=[1.0, 0.5]),
-           dict(sample_times=[11.0]), dict(event_tol=0.0), dict(max_steps=0),
-           dict(events=osc_events), dict(atol=np.ones(3))]
-    for kw in bad:
-        with pytest.raises(ValueError):
-            P.solve(osc, [1.0, 0.0], (0.0, 10.0), run=[1.0, 0.5], **kw)
-    with pytest.raises(ValueError):
-        P.solve(osc, [1.0, np.nan], (0.0, 10.0), run=[1.0, 0.5])

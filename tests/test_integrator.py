@@ -1,5 +1,8 @@
 """Tests of the compiled Dormand–Prince 5(4) integrator (rubbersheet.engine.dopri).
 
+The tests of the semantics shared with rubbersheet.engine.dop853 (events,
+samples, batch, wrapper) run on both modules (parameter ``M``); the DOP853
+specific ones are in test_dop853.py, which reuses this file's right-hand sides.
 Few distinct right-hand sides, so few numba specialisations: each (rhs,
 events, argument types) combination compiles ``integrate`` once (~2-3 s).
 """
@@ -11,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from rubbersheet.engine import dop853 as P
 from rubbersheet.engine import dopri as D
 
 NONE = np.zeros(0, dtype=np.bool_)
@@ -55,9 +59,13 @@ def nan_after(t, y, shared, run, dydt):
     dydt[0] = -y[0] if t < run[0] else np.nan
 
 
+# The integrator modules sharing the API (and the tests marked with this parameter).
+MODULES = pytest.mark.parametrize("M", [pytest.param(D, id="dopri5"), pytest.param(P, id="dop853")])
+
+
 def run_osc(t_end, *, omega2=1.0, threshold=0.5, y0=(1.0, 0.0), terminal=(0, 0, 0, 0),
-            sample_times=EMPTY, rtol=1e-12, atol=1e-14, max_steps=100_000, first_step=0.0):
-    return D.integrate(osc, osc_events, np.array(y0, float), 0.0, t_end, (),
+            sample_times=EMPTY, rtol=1e-12, atol=1e-14, max_steps=100_000, first_step=0.0, M=D):
+    return M.integrate(osc, osc_events, np.array(y0, float), 0.0, t_end, (),
                        np.array([omega2, threshold]), sample_times, rtol, atol,
                        np.array(terminal, np.bool_), max_steps, 1e-12, first_step)
 
@@ -171,10 +179,11 @@ def test_adaptive_matches_dop853_and_error_scales_with_rtol():
     assert 0.75 < slope < 1.25, slope
 
 
-def test_array_tolerances_equal_scalar():
-    shared, _ = _lv_reference(np.array([0.0, 1.0]))
-    a = D.solve(lotka, [10.0, 5.0], (0.0, 5.0), shared=shared, rtol=1e-8, atol=1e-10)
-    b = D.solve(lotka, [10.0, 5.0], (0.0, 5.0), shared=shared, rtol=np.full(2, 1e-8),
+@MODULES
+def test_array_tolerances_equal_scalar(M):
+    shared = (np.array([1.5, 1.0, 3.0, 1.0]),)
+    a = M.solve(lotka, [10.0, 5.0], (0.0, 5.0), shared=shared, rtol=1e-8, atol=1e-10)
+    b = M.solve(lotka, [10.0, 5.0], (0.0, 5.0), shared=shared, rtol=np.full(2, 1e-8),
                 atol=np.full(2, 1e-10))
     assert np.array_equal(a.y, b.y) and a.n_steps == b.n_steps
 
@@ -194,22 +203,27 @@ def _expected_osc_events(t_end):
     return sorted((e for e in ev if e[2] < t_end), key=lambda e: e[2])
 
 
-def test_events_located_within_1e9():
-    r = run_osc(20.0)
+@MODULES
+def test_events_located_within_1e9(M):
+    r = run_osc(20.0, M=M)
     samples, n_filled, status, t_f, y_f, ix, dr, tm, st, n_log, n_steps, n_rej, nfev = r
     assert status == 0 and t_f == 20.0
     exp = _expected_osc_events(20.0)
-    assert n_log == len(exp) == ix.size
+    assert n_log == len(exp) == ix.size > 16  # log growth exercised
     assert list(ix) == [e[0] for e in exp] and list(dr) == [e[1] for e in exp]
     assert np.max(np.abs(tm - [e[2] for e in exp])) < 1e-9
     assert np.all(np.diff(tm) >= 0)
     assert np.allclose(st[:, 0], np.cos(tm), atol=1e-10) and np.allclose(st[:, 1], -np.sin(tm), atol=1e-10)
 
 
-def test_root_finder_on_interpolant_and_time_order():
+@MODULES
+def test_root_finder_on_interpolant_and_time_order(M):
     # Loose tolerance: long steps holding several events each (more events
     # than steps); each root is still located on the interpolant to 1e-12.
-    r = run_osc(20.0, rtol=1e-3, atol=1e-3)
+    # (DOP853: 1e-4, h ~ 1.7; at 1e-3, h ~ 2 and some pairs of sign changes
+    # cancel within a step.)
+    tol = 1e-3 if M is D else 1e-4
+    r = run_osc(20.0, rtol=tol, atol=tol, M=M)
     ix, dr, tm, st, n_log, n_steps = r[5], r[6], r[7], r[8], r[9], r[10]
     assert n_log > n_steps
     assert np.all(np.diff(tm) >= 0)
@@ -219,9 +233,10 @@ def test_root_finder_on_interpolant_and_time_order():
     assert np.all(dr * g >= 0)  # reported on the "after" side of the bracket
 
 
-def test_terminal_event_stops_at_root():
+@MODULES
+def test_terminal_event_stops_at_root(M):
     ts = np.linspace(0.0, 10.0, 1001)
-    r = run_osc(10.0, terminal=(0, 1, 0, 0), sample_times=ts)
+    r = run_osc(10.0, terminal=(0, 1, 0, 0), sample_times=ts, M=M)
     samples, n_filled, status, t_f, y_f, ix, dr, tm, st, n_log = r[:10]
     assert status == 1
     assert abs(t_f - math.pi / 3) < 1e-9
@@ -234,19 +249,20 @@ def test_terminal_event_stops_at_root():
     # Simultaneous events (threshold 0: events 0 and 1 coincide exactly): the
     # non-terminal one is logged first, the stopping one last.
     for term, order in (((0, 1, 0, 0), [2, 0, 1]), ((1, 0, 0, 0), [2, 1, 0])):
-        r = run_osc(10.0, threshold=0.0, terminal=term)
+        r = run_osc(10.0, threshold=0.0, terminal=term, M=M)
         assert r[2] == 1 and list(r[5]) == order and r[7][1] == r[7][2] == r[3]
     # A threshold above the amplitude never fires: integration runs to the end.
-    r = run_osc(10.0, threshold=1.5, terminal=(0, 1, 0, 0))
+    r = run_osc(10.0, threshold=1.5, terminal=(0, 1, 0, 0), M=M)
     assert r[2] == 0 and 1 not in r[5]
 
 
 # ---------------------------------------------------------------- samples
 
 
-def test_samples_match_exact_solution():
+@MODULES
+def test_samples_match_exact_solution(M):
     ts = np.linspace(0.0, 20.0, 2001)  # 100 Hz, including t0 and t_end
-    r = run_osc(20.0, omega2=4.0, sample_times=ts, rtol=1e-10, atol=1e-12)
+    r = run_osc(20.0, omega2=4.0, sample_times=ts, rtol=1e-10, atol=1e-12, M=M)
     samples, n_filled = r[0], r[1]
     assert n_filled == ts.size
     assert np.array_equal(samples[0], [1.0, 0.0]) and np.array_equal(samples[-1], r[4])
@@ -254,9 +270,10 @@ def test_samples_match_exact_solution():
     assert np.max(np.abs(samples[:, 1] + 2 * np.sin(2 * ts))) < 2e-8
 
 
-def test_backward_integration_and_first_step():
+@MODULES
+def test_backward_integration_and_first_step(M):
     ts = np.linspace(0.0, -7.0, 71)
-    r = run_osc(-7.0, sample_times=ts, rtol=1e-10, atol=1e-12, first_step=0.05)
+    r = run_osc(-7.0, sample_times=ts, rtol=1e-10, atol=1e-12, first_step=0.05, M=M)
     assert r[2] == 0 and r[3] == -7.0 and r[1] == ts.size
     assert np.max(np.abs(r[0][:, 0] - np.cos(ts))) < 1e-8
     # roots at -pi/2 (x: + to -), -pi (v: + to -): directions in backward time
@@ -265,13 +282,15 @@ def test_backward_integration_and_first_step():
     assert list(r[6][i0[:2]]) == [-1, 1]
 
 
-def test_pure_relative_tolerance_with_zero_component():
-    r = run_osc(5.0, y0=(0.0, 0.0), atol=0.0, rtol=1e-8)
+@MODULES
+def test_pure_relative_tolerance_with_zero_component(M):
+    r = run_osc(5.0, y0=(0.0, 0.0), atol=0.0, rtol=1e-8, M=M)
     assert r[2] == 0 and np.array_equal(r[4], [0.0, 0.0])
 
 
-def test_max_steps():
-    r = run_osc(20.0, max_steps=7)
+@MODULES
+def test_max_steps(M):
+    r = run_osc(20.0, max_steps=7, M=M)
     assert r[2] == -1 and r[10] + r[11] == 7 and np.all(np.isfinite(r[4]))
 
 
@@ -305,11 +324,12 @@ def _batch_inputs():
     return y0s, runs, np.linspace(0.0, 20.0, 201)
 
 
+@MODULES
 @pytest.mark.parametrize("terminal", [(0, 0, 0, 0), (0, 1, 0, 0)])
-def test_batch_equals_sequential_bitwise(terminal):
+def test_batch_equals_sequential_bitwise(M, terminal):
     y0s, runs, ts = _batch_inputs()
     term = np.array(terminal, np.bool_)
-    b = D.integrate_batch(osc, osc_events, y0s, 0.0, 20.0, (), runs, ts, 1e-9, 1e-11, term,
+    b = M.integrate_batch(osc, osc_events, y0s, 0.0, 20.0, (), runs, ts, 1e-9, 1e-11, term,
                           100_000, 1e-12)
     assert b[5].shape[1] == b[9].max()
     if not any(terminal):
@@ -317,7 +337,7 @@ def test_batch_equals_sequential_bitwise(terminal):
     else:
         assert set(b[2]) == {0, 1}
     for i in range(len(runs)):
-        r = D.integrate(osc, osc_events, y0s[i], 0.0, 20.0, (), runs[i], ts, 1e-9, 1e-11, term,
+        r = M.integrate(osc, osc_events, y0s[i], 0.0, 20.0, (), runs[i], ts, 1e-9, 1e-11, term,
                         100_000, 1e-12, 0.0)
         m = r[9]
         for j in (0, 4):
@@ -332,23 +352,25 @@ def test_batch_equals_sequential_bitwise(terminal):
     assert not np.array_equal(b[4][0], b[4][1])
 
 
-def test_batch_independent_of_thread_count():
+@MODULES
+def test_batch_independent_of_thread_count(M):
     y0s, runs, ts = _batch_inputs()
     args = (osc, osc_events, y0s, 0.0, 20.0, (), runs, ts, 1e-9, 1e-11, np.zeros(4, np.bool_),
             100_000, 1e-12)
-    a = D.integrate_batch(*args)
+    a = M.integrate_batch(*args)
     n = nb.get_num_threads()
     nb.set_num_threads(1)
     try:
-        b = D.integrate_batch(*args)
+        b = M.integrate_batch(*args)
     finally:
         nb.set_num_threads(n)
     assert all(np.array_equal(x, y, equal_nan=True) for x, y in zip(a, b))
 
 
-def test_batch_without_samples():
+@MODULES
+def test_batch_without_samples(M):
     y0s, runs, _ = _batch_inputs()
-    b = D.integrate_batch(osc, osc_events, y0s, 0.0, 20.0, (), runs, EMPTY, 1e-9, 1e-11,
+    b = M.integrate_batch(osc, osc_events, y0s, 0.0, 20.0, (), runs, EMPTY, 1e-9, 1e-11,
                           np.zeros(4, np.bool_), 100_000, 1e-12)
     assert b[0].shape == (6, 0, 2) and np.all(b[2] == 0) and np.all(b[3] == 20.0)
 
@@ -356,18 +378,22 @@ def test_batch_without_samples():
 # ---------------------------------------------------------------- wrapper
 
 
-def test_solve_wrapper_and_validation():
-    sol = D.solve(osc, [1.0, 0.0], (0.0, 10.0), run=[1.0, 0.5], events=osc_events,
+@MODULES
+def test_solve_wrapper_and_validation(M):
+    sol = M.solve(osc, [1.0, 0.0], (0.0, 10.0), run=[1.0, 0.5], events=osc_events,
                   terminal=[False, True, False, False], sample_times=[0.0, 1.0, 2.0],
                   rtol=1e-12, atol=1e-14)
+    assert isinstance(sol, D.Solution) and M.Solution is D.Solution
     assert sol.success and sol.status == 1 and sol.message == "terminal event"
     assert abs(sol.t - math.pi / 3) < 1e-9 and sol.n_filled == 2
     assert list(sol.event_index) == [2, 1]
+    r = run_osc(10.0, terminal=(0, 1, 0, 0), sample_times=np.array([0.0, 1.0, 2.0]), M=M)
+    assert sol.t == r[3] and np.array_equal(sol.y, r[4]) and sol.n_rhs_evals == r[12]
     bad = [dict(rtol=0.0), dict(atol=-1.0), dict(sample_times=[1.0, 0.5]),
            dict(sample_times=[11.0]), dict(event_tol=0.0), dict(max_steps=0),
            dict(events=osc_events), dict(atol=np.ones(3))]
     for kw in bad:
         with pytest.raises(ValueError):
-            D.solve(osc, [1.0, 0.0], (0.0, 10.0), run=[1.0, 0.5], **kw)
+            M.solve(osc, [1.0, 0.0], (0.0, 10.0), run=[1.0, 0.5], **kw)
     with pytest.raises(ValueError):
-        D.solve(osc, [1.0, np.nan], (0.0, 10.0), run=[1.0, 0.5])
+        M.solve(osc, [1.0, np.nan], (0.0, 10.0), run=[1.0, 0.5])

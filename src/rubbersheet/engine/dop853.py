@@ -30,9 +30,10 @@ non-finite trial is rejected and h shrunk by the smallest factor, 0.333.
 
 Reused from :mod:`rubbersheet.engine.dopri` unchanged: ``no_events``,
 ``STATUS``, ``RESULT_FIELDS``, ``Solution``, the vector and event-log
-helpers, and the code of the event root finder (``_locate``), of
-:func:`integrate_batch` and of :func:`solve`, compiled here against this
-module's interpolant / integrator (:func:`_rebind`).
+helpers, HINIT (``_hinit`` with order 8), the event / sample bookkeeping of
+an accepted step with its root finder (``_accept_step``, given this module's
+dense output and interpolant), and :func:`integrate_batch` / :func:`solve`,
+built around this module's integrator (``make_batch``, ``make_solve``).
 
 Compile time, per (rhs, events, argument types) combination as for dopri5:
 ``integrate`` ~3 s, ``integrate_batch`` ~4 s more (a little less than dopri5).
@@ -41,13 +42,13 @@ Compile time, per (rhs, events, argument types) combination as for dopri5:
 from __future__ import annotations
 
 import math
-import types
 
 import numba as nb
 import numpy as np
 
 from . import dopri as _dopri
-from .dopri import RESULT_FIELDS, STATUS, Solution, _as_vector, _copy, _resize, no_events
+from .dopri import (RESULT_FIELDS, STATUS, Solution, _as_vector, _copy, _hinit, _resize,
+                    make_accept_step, make_batch, make_solve, no_events)
 
 __all__ = ["RESULT_FIELDS", "STATUS", "Solution", "integrate", "integrate_batch",
            "integrate_fixed", "no_events", "solve"]
@@ -251,26 +252,6 @@ EXPO1 = 1.0 / 8.0 - 0.2 * BETA
 EPS = 2.220446049250313e-16
 
 
-def _rebind(func, **names):
-    """Copy of the Python function ``func`` whose global ``names`` resolve to the given objects.
-
-    Used to compile dopri's tableau-independent code against this module's
-    functions without copying it. Fails at import if dopri no longer uses a name.
-    """
-    missing = set(names) - set(func.__code__.co_names)
-    if missing:
-        raise ImportError(f"{func.__qualname__} does not use {sorted(missing)}")
-    g = dict(func.__globals__)
-    g.update(names)
-    g["__name__"] = __name__
-    out = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__, func.__closure__)
-    out.__kwdefaults__ = func.__kwdefaults__
-    out.__qualname__ = func.__qualname__
-    out.__module__ = __name__
-    out.__doc__ = func.__doc__
-    return out
-
-
 @nb.njit(cache=_CACHE, error_model="numpy")
 def _stage(rhs, s, t, y, h, k, shared, run, ytmp):
     """k[s] = f(t + c_s h, y + h sum_j a_sj k[j])."""
@@ -325,7 +306,8 @@ def _error_norm(y, ynew, k, h, atol, rtol):
 def _dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc):
     """Coefficients of the 7th-order continuous extension of the step just taken.
 
-    Needs k[0..12] (k[12] = f(t + h, ynew)); evaluates stages 14-16 into k[13..15].
+    Needs k[0..12] (k[12] = f(t + h, ynew)); evaluates stages 14-16 into k[13..15]
+    and returns their number (the extra rhs evaluations).
     """
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
         _stage(rhs, s, t, y, h, k, shared, run, ytmp)
@@ -341,6 +323,7 @@ def _dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc):
             for j in range(N_STAGES_EXTENDED):
                 acc += D[r, j] * k[j, i]
             rc[4 + r, i] = h * acc
+    return N_STAGES_EXTENDED - N_STAGES - 1
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -352,39 +335,9 @@ def _interp(rc, theta, out):
         out[i] = rc[0, i] + theta * (rc[1, i] + th1 * (rc[2, i] + theta * (rc[3, i] + th1 * conpar)))
 
 
-# Illinois root finder on the dense output: dopri's code, with this interpolant.
-_locate = nb.njit(cache=_CACHE, error_model="numpy")(_rebind(_dopri._locate.py_func, _interp=_interp))
-
-
-@nb.njit(cache=_CACHE, error_model="numpy")
-def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1):
-    """Initial step size (Hairer's HINIT, order 8); d = +-1 is the direction."""
-    n = y.size
-    dnf = 0.0
-    dny = 0.0
-    for i in range(n):
-        sk = atol[i] + rtol[i] * abs(y[i])
-        if sk > 0.0:  # (atol = 0 and y = 0: no scale, skipped)
-            dnf += (f0[i] / sk) ** 2
-            dny += (y[i] / sk) ** 2
-    h = 1e-6 if (dnf <= 1e-10 or dny <= 1e-10) else math.sqrt(dny / dnf) * 0.01
-    h = min(h, hmax)
-    for i in range(n):
-        y1[i] = y[i] + d * h * f0[i]
-    rhs(t + d * h, y1, shared, run, f1)
-    der2 = 0.0
-    for i in range(n):
-        sk = atol[i] + rtol[i] * abs(y[i])
-        if sk > 0.0:
-            der2 += ((f1[i] - f0[i]) / sk) ** 2
-    der12 = max(math.sqrt(der2) / h, math.sqrt(dnf))
-    if der12 <= 1e-15:
-        h1 = max(1e-6, h * 1e-3)
-    else:
-        h1 = (0.01 / der12) ** (1.0 / 8.0)
-    if not (h1 > 0.0 and math.isfinite(h1)):  # non-finite f(t + h): step control shrinks h
-        h1 = h * 1e-3
-    return d * min(100.0 * h, h1, hmax)
+# Events, samples and advance after an accepted step: dopri's code, with this
+# module's dense output (3 more rhs evaluations) and interpolant.
+_accept_step = make_accept_step(_dense, _interp)
 
 
 @nb.njit(cache=_CACHE, error_model="numpy")
@@ -441,7 +394,7 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
             if first_step > 0.0:
                 h = d * min(first_step, hmax)
             else:
-                h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1])
+                h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1], 8.0)
                 nfev += 1
             facold = 1e-4
             reject = False
@@ -479,84 +432,18 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
                     h = h / min(1.0 / FAC_MIN, fac11 / SAFE)
                     continue
 
-                # Accepted step: events, samples, then advance (as in dopri).
+                # Accepted step: events, samples, then advance (dopri's code).
                 facold = max(err, 1e-4)
                 n_steps += 1
                 t_new = t_end if last else t + h
-                dense = False
-                stop = False
-                t_stop = t_new
-                if ne > 0:
-                    events(t_new, ynew, shared, run, g_new)
-                    nf = 0
-                    for j in range(ne):
-                        go = g_old[j]
-                        gn = g_new[j]
-                        if go < 0.0 and gn >= 0.0:
-                            s = 1
-                        elif go > 0.0 and gn <= 0.0:
-                            s = -1
-                        else:
-                            continue
-                        if not dense:
-                            _dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
-                            nfev += N_STAGES_EXTENDED - N_STAGES - 1
-                            dense = True
-                        tr = _locate(events, j, float(s), t, h, t, t_new, s * go, s * gn, rc,
-                                     shared, run, ytmp, gtmp, event_tol)
-                        pos = nf  # insertion sort by (time, terminal last, index)
-                        while pos > 0 and ((fired_t[pos - 1] - tr) * d > 0.0 or (
-                                fired_t[pos - 1] == tr and terminal[fired_j[pos - 1]]
-                                and not terminal[j])):
-                            fired_j[pos] = fired_j[pos - 1]
-                            fired_s[pos] = fired_s[pos - 1]
-                            fired_t[pos] = fired_t[pos - 1]
-                            pos -= 1
-                        fired_j[pos] = j
-                        fired_s[pos] = s
-                        fired_t[pos] = tr
-                        nf += 1
-                    for m in range(nf):
-                        tr = fired_t[m]
-                        if n_logged == ev_time.size:
-                            ev_index, ev_dir, ev_time, ev_state = _resize(
-                                ev_index, ev_dir, ev_time, ev_state, n_logged, 2 * n_logged)
-                        ev_index[n_logged] = fired_j[m]
-                        ev_dir[n_logged] = fired_s[m]
-                        ev_time[n_logged] = tr
-                        if tr == t_new:
-                            _copy(ev_state[n_logged], ynew)
-                        else:
-                            _interp(rc, (tr - t) / h, ev_state[n_logged])
-                        n_logged += 1
-                        if terminal[fired_j[m]]:
-                            stop = True
-                            t_stop = tr
-                            break
-                while isamp < ns and (sample_times[isamp] - t_stop) * d <= 0.0:
-                    ts = sample_times[isamp]
-                    if ts == t_new:
-                        _copy(samples[isamp], ynew)
-                    else:
-                        if not dense:
-                            _dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
-                            nfev += N_STAGES_EXTENDED - N_STAGES - 1
-                            dense = True
-                        _interp(rc, (ts - t) / h, samples[isamp])
-                    isamp += 1
+                stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
+                    rhs, events, t, t_new, h, d, y, ynew, k, N_STAGES, rc, shared,
+                    run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
+                    sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
+                nfev += nd
                 if stop:
                     status = 1
-                    if t_stop == t_new:
-                        _copy(y, ynew)
-                    else:
-                        _interp(rc, (t_stop - t) / h, ytmp)
-                        _copy(y, ytmp)
-                    t = t_stop
                     break
-                t = t_new
-                _copy(y, ynew)
-                _copy(k[0], k[N_STAGES])
-                _copy(g_old, g_new)
                 if last:
                     status = 0
                     break
@@ -601,6 +488,5 @@ def integrate_fixed(rhs, y0, t0, h, n_steps, shared, run, theta):
 
 # integrate for each row of y0s/runs in a prange, and the validated front end:
 # dopri's code, calling this module's integrate.
-integrate_batch = nb.njit(parallel=True, cache=_CACHE, error_model="numpy")(
-    _rebind(_dopri.integrate_batch.py_func, integrate=integrate))
-solve = _rebind(_dopri.solve, integrate=integrate)
+integrate_batch = make_batch(integrate)
+solve = make_solve(integrate)

@@ -157,6 +157,13 @@ def _dense(rc, y, ynew, k, h):
                         + D6 * k[5, i] + D7 * k[6, i])
 
 
+@nb.njit(cache=_CACHE, error_model="numpy")
+def _dense_step(rhs, t, y, ynew, h, k, shared, run, ytmp, rc):
+    """:func:`_dense` with the signature :func:`_accept_step` expects; 0 extra rhs evaluations."""
+    _dense(rc, y, ynew, k, h)
+    return 0
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _interp(rc, theta, out):
     """Dense-output state at t + theta h."""
@@ -165,44 +172,49 @@ def _interp(rc, theta, out):
         out[i] = rc[0, i] + theta * (rc[1, i] + th1 * (rc[2, i] + theta * (rc[3, i] + th1 * rc[4, i])))
 
 
-@nb.njit(cache=_CACHE, error_model="numpy")
-def _locate(events, j, s, t, h, a, b, fa, fb, rc, shared, run, ytmp, gtmp, tol):
-    """First time in (a, b] where s * g_j >= 0, to within tol; fa < 0 <= fb.
+def make_locate(interp):
+    """Event root finder on the dense output ``interp(rc, theta, out)`` of a step (t, h)."""
 
-    Illinois (regula falsi with halving of a retained end value), with a
-    bisection whenever one end has been kept three times in a row.
-    """
-    side = 0
-    keep = 0
-    for _ in range(300):
-        if fb == 0.0 or abs(b - a) <= max(tol, 4.0 * EPS * max(abs(a), abs(b))):
-            break
-        x = b - fb * (b - a) / (fb - fa)
-        if keep >= 3 or not ((x - a) * (x - b) < 0.0):
-            x = 0.5 * (a + b)
-            keep = 0
-        if x == a or x == b:
-            break
-        _interp(rc, (x - t) / h, ytmp)
-        events(x, ytmp, shared, run, gtmp)
-        fx = s * gtmp[j]
-        if fx >= 0.0:
-            b, fb = x, fx
-            if side == 1:
-                fa *= 0.5
-                keep += 1
+    @nb.njit(cache=_CACHE, error_model="numpy")
+    def locate(events, j, s, t, h, a, b, fa, fb, rc, shared, run, ytmp, gtmp, tol):
+        """First time in (a, b] where s * g_j >= 0, to within tol; fa < 0 <= fb.
+
+        Illinois (regula falsi with halving of a retained end value), with a
+        bisection whenever one end has been kept three times in a row.
+        """
+        side = 0
+        keep = 0
+        for _ in range(300):
+            if fb == 0.0 or abs(b - a) <= max(tol, 4.0 * EPS * max(abs(a), abs(b))):
+                break
+            x = b - fb * (b - a) / (fb - fa)
+            if keep >= 3 or not ((x - a) * (x - b) < 0.0):
+                x = 0.5 * (a + b)
+                keep = 0
+            if x == a or x == b:
+                break
+            interp(rc, (x - t) / h, ytmp)
+            events(x, ytmp, shared, run, gtmp)
+            fx = s * gtmp[j]
+            if fx >= 0.0:
+                b, fb = x, fx
+                if side == 1:
+                    fa *= 0.5
+                    keep += 1
+                else:
+                    keep = 1
+                side = 1
             else:
-                keep = 1
-            side = 1
-        else:
-            a, fa = x, fx
-            if side == -1:
-                fb *= 0.5
-                keep += 1
-            else:
-                keep = 1
-            side = -1
-    return b
+                a, fa = x, fx
+                if side == -1:
+                    fb *= 0.5
+                    keep += 1
+                else:
+                    keep = 1
+                side = -1
+        return b
+
+    return locate
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -250,8 +262,8 @@ def _as_vector_impl(v, n):
 
 
 @nb.njit(cache=_CACHE, error_model="numpy")
-def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1):
-    """Initial step size (Hairer's HINIT, order 5); d = +-1 is the direction."""
+def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1, order):
+    """Initial step size (Hairer's HINIT) for a method of the given order; d = +-1 is the direction."""
     n = y.size
     dnf = 0.0
     dny = 0.0
@@ -274,10 +286,113 @@ def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1):
     if der12 <= 1e-15:
         h1 = max(1e-6, h * 1e-3)
     else:
-        h1 = (0.01 / der12) ** 0.2
+        h1 = (0.01 / der12) ** (1.0 / order)
     if not (h1 > 0.0 and math.isfinite(h1)):  # non-finite f(t + h): step control shrinks h
         h1 = h * 1e-3
     return d * min(100.0 * h, h1, hmax)
+
+
+def make_accept_step(dense, interp):
+    """Bookkeeping after an accepted step, for an integrator with the given dense output.
+
+    Shared by the integrators (dopri5, DOP853), built around their ``dense``
+    and ``interp`` (compile-time constants of the returned function).
+    """
+    locate = make_locate(interp)
+
+    @nb.njit(cache=_CACHE, error_model="numpy")
+    def accept_step(rhs, events, t, t_new, h, d, y, ynew, k, fsal, rc, shared, run, ytmp, g_old,
+                        g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol, sample_times,
+                        samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged):
+        """Events, samples and advance after the accepted step (t, y) -> (t_new, ynew) of size h.
+
+        ``dense(rhs, t, y, ynew, h, k, shared, run,
+        ytmp, rc)`` fills the dense-output coefficients rc (made only when needed)
+        and returns its number of extra rhs evaluations, ``interp(rc, theta, out)``
+        evaluates them; ``k[fsal]`` = f(t_new, ynew). Logs the events of the step
+        (time order, terminal last at equal times), fills the samples up to the
+        stop, then advances y (and, without a stop, k[0] and g_old) to the end.
+        Returns (stop, t, isamp, n_logged, n_extra_rhs_evals, ev_index, ev_dir,
+        ev_time, ev_state) with t the new time (t_new or the terminal event's).
+        """
+        ne = terminal.size
+        ns = sample_times.size
+        nfev = 0
+        dense_done = False
+        stop = False
+        t_stop = t_new
+        if ne > 0:
+            events(t_new, ynew, shared, run, g_new)
+            nf = 0
+            for j in range(ne):
+                go = g_old[j]
+                gn = g_new[j]
+                if go < 0.0 and gn >= 0.0:
+                    s = 1
+                elif go > 0.0 and gn <= 0.0:
+                    s = -1
+                else:
+                    continue
+                if not dense_done:
+                    nfev += dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
+                    dense_done = True
+                tr = locate(events, j, float(s), t, h, t, t_new, s * go, s * gn, rc,
+                             shared, run, ytmp, gtmp, event_tol)
+                pos = nf  # insertion sort by (time, terminal last, index)
+                while pos > 0 and ((fired_t[pos - 1] - tr) * d > 0.0 or (
+                        fired_t[pos - 1] == tr and terminal[fired_j[pos - 1]]
+                        and not terminal[j])):
+                    fired_j[pos] = fired_j[pos - 1]
+                    fired_s[pos] = fired_s[pos - 1]
+                    fired_t[pos] = fired_t[pos - 1]
+                    pos -= 1
+                fired_j[pos] = j
+                fired_s[pos] = s
+                fired_t[pos] = tr
+                nf += 1
+            for m in range(nf):
+                tr = fired_t[m]
+                if n_logged == ev_time.size:
+                    ev_index, ev_dir, ev_time, ev_state = _resize(
+                        ev_index, ev_dir, ev_time, ev_state, n_logged, 2 * n_logged)
+                ev_index[n_logged] = fired_j[m]
+                ev_dir[n_logged] = fired_s[m]
+                ev_time[n_logged] = tr
+                if tr == t_new:
+                    _copy(ev_state[n_logged], ynew)
+                else:
+                    interp(rc, (tr - t) / h, ev_state[n_logged])
+                n_logged += 1
+                if terminal[fired_j[m]]:
+                    stop = True
+                    t_stop = tr
+                    break
+        while isamp < ns and (sample_times[isamp] - t_stop) * d <= 0.0:
+            ts = sample_times[isamp]
+            if ts == t_new:
+                _copy(samples[isamp], ynew)
+            else:
+                if not dense_done:
+                    nfev += dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
+                    dense_done = True
+                interp(rc, (ts - t) / h, samples[isamp])
+            isamp += 1
+        if stop:
+            if t_stop == t_new:
+                _copy(y, ynew)
+            else:
+                interp(rc, (t_stop - t) / h, ytmp)
+                _copy(y, ytmp)
+        else:
+            _copy(y, ynew)
+            _copy(k[0], k[fsal])
+            _copy(g_old, g_new)
+        return stop, t_stop, isamp, n_logged, nfev, ev_index, ev_dir, ev_time, ev_state
+
+    return accept_step
+
+
+_accept_step = make_accept_step(_dense_step, _interp)
 
 
 @nb.njit(cache=_CACHE, error_model="numpy")
@@ -334,7 +449,7 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
             if first_step > 0.0:
                 h = d * min(first_step, hmax)
             else:
-                h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1])
+                h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1], 5.0)
                 nfev += 1
             facold = 1e-4
             reject = False
@@ -379,78 +494,14 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
                 facold = max(err, 1e-4)
                 n_steps += 1
                 t_new = t_end if last else t + h
-                dense = False
-                stop = False
-                t_stop = t_new
-                if ne > 0:
-                    events(t_new, ynew, shared, run, g_new)
-                    nf = 0
-                    for j in range(ne):
-                        go = g_old[j]
-                        gn = g_new[j]
-                        if go < 0.0 and gn >= 0.0:
-                            s = 1
-                        elif go > 0.0 and gn <= 0.0:
-                            s = -1
-                        else:
-                            continue
-                        if not dense:
-                            _dense(rc, y, ynew, k, h)
-                            dense = True
-                        tr = _locate(events, j, float(s), t, h, t, t_new, s * go, s * gn, rc,
-                                     shared, run, ytmp, gtmp, event_tol)
-                        pos = nf  # insertion sort by (time, terminal last, index)
-                        while pos > 0 and ((fired_t[pos - 1] - tr) * d > 0.0 or (
-                                fired_t[pos - 1] == tr and terminal[fired_j[pos - 1]]
-                                and not terminal[j])):
-                            fired_j[pos] = fired_j[pos - 1]
-                            fired_s[pos] = fired_s[pos - 1]
-                            fired_t[pos] = fired_t[pos - 1]
-                            pos -= 1
-                        fired_j[pos] = j
-                        fired_s[pos] = s
-                        fired_t[pos] = tr
-                        nf += 1
-                    for m in range(nf):
-                        tr = fired_t[m]
-                        if n_logged == ev_time.size:
-                            ev_index, ev_dir, ev_time, ev_state = _resize(
-                                ev_index, ev_dir, ev_time, ev_state, n_logged, 2 * n_logged)
-                        ev_index[n_logged] = fired_j[m]
-                        ev_dir[n_logged] = fired_s[m]
-                        ev_time[n_logged] = tr
-                        if tr == t_new:
-                            _copy(ev_state[n_logged], ynew)
-                        else:
-                            _interp(rc, (tr - t) / h, ev_state[n_logged])
-                        n_logged += 1
-                        if terminal[fired_j[m]]:
-                            stop = True
-                            t_stop = tr
-                            break
-                while isamp < ns and (sample_times[isamp] - t_stop) * d <= 0.0:
-                    ts = sample_times[isamp]
-                    if ts == t_new:
-                        _copy(samples[isamp], ynew)
-                    else:
-                        if not dense:
-                            _dense(rc, y, ynew, k, h)
-                            dense = True
-                        _interp(rc, (ts - t) / h, samples[isamp])
-                    isamp += 1
+                stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
+                    rhs, events, t, t_new, h, d, y, ynew, k, 6, rc, shared,
+                    run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
+                    sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
+                nfev += nd
                 if stop:
                     status = 1
-                    if t_stop == t_new:
-                        _copy(y, ynew)
-                    else:
-                        _interp(rc, (t_stop - t) / h, ytmp)
-                        _copy(y, ytmp)
-                    t = t_stop
                     break
-                t = t_new
-                _copy(y, ynew)
-                _copy(k[0], k[6])
-                _copy(g_old, g_new)
                 if last:
                     status = 0
                     break
@@ -548,29 +599,37 @@ def _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st):
             s[4], s[5])
 
 
-@nb.njit(parallel=True, cache=_CACHE, error_model="numpy")
-def integrate_batch(rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
-                    max_steps, event_tol, first_step=0.0):
-    """:func:`integrate` for each row of y0s (M, n) and runs (M, k), in parallel (prange).
+def make_batch(integrate):
+    """The ``integrate_batch`` of an integrator with the signature and results of :func:`integrate`."""
 
-    Returns the tuple of :func:`integrate` with a leading run axis on every
-    entry: samples (M, n_samples, n), n_filled (M,), status (M,), t_final (M,),
-    y_final (M, n), ev_index/ev_dir/ev_time (M, L), ev_state (M, L, n),
-    n_logged (M,), n_steps, n_rejected, n_rhs_evals (M,), with
-    L = max(n_logged): run i's log is ``[i, :n_logged[i]]``, the padding is
-    -1 / 0 / NaN / NaN.
-    """
-    M, n = y0s.shape
-    samples, scal_i, t_final, y_final, ix, dr, tm, st = _batch_out(M, sample_times.size, n)
-    for i in nb.prange(M):
-        r = integrate(rhs, events, y0s[i], t0, t_end, shared, runs[i], sample_times, rtol, atol,
-                      terminal, max_steps, event_tol, first_step)
-        _store(np.int64(i), r, samples, scal_i, t_final, y_final)
-        ix[i] = r[5]  # each iteration writes its own list slot only
-        dr[i] = r[6]
-        tm[i] = r[7]
-        st[i] = r[8]
-    return _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
+    @nb.njit(parallel=True, cache=_CACHE, error_model="numpy")
+    def integrate_batch(rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
+                        terminal, max_steps, event_tol, first_step=0.0):
+        """:func:`integrate` for each row of y0s (M, n) and runs (M, k), in parallel (prange).
+
+        Returns the tuple of :func:`integrate` with a leading run axis on every
+        entry: samples (M, n_samples, n), n_filled (M,), status (M,), t_final (M,),
+        y_final (M, n), ev_index/ev_dir/ev_time (M, L), ev_state (M, L, n),
+        n_logged (M,), n_steps, n_rejected, n_rhs_evals (M,), with
+        L = max(n_logged): run i's log is ``[i, :n_logged[i]]``, the padding is
+        -1 / 0 / NaN / NaN.
+        """
+        M, n = y0s.shape
+        samples, scal_i, t_final, y_final, ix, dr, tm, st = _batch_out(M, sample_times.size, n)
+        for i in nb.prange(M):
+            r = integrate(rhs, events, y0s[i], t0, t_end, shared, runs[i], sample_times, rtol, atol,
+                          terminal, max_steps, event_tol, first_step)
+            _store(np.int64(i), r, samples, scal_i, t_final, y_final)
+            ix[i] = r[5]  # each iteration writes its own list slot only
+            dr[i] = r[6]
+            tm[i] = r[7]
+            st[i] = r[8]
+        return _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
+
+    return integrate_batch
+
+
+integrate_batch = make_batch(integrate)
 
 
 # ---------------------------------------------------------------- Python API
@@ -608,51 +667,61 @@ class Solution:
         return STATUS[self.status]
 
 
-def solve(rhs, y0, t_span, *, shared=(), run=None, events=None, terminal=None, sample_times=None,
-          rtol=1e-8, atol=1e-10, max_steps=1_000_000, event_tol=1e-12, first_step=0.0) -> Solution:
-    """Validated front end of :func:`integrate` (see the module docstring).
+def make_solve(integrate):
+    """The ``solve`` front end of an integrator with the signature and results of :func:`integrate`."""
 
-    ``y0`` (n,), ``t_span = (t0, t_end)``; ``run`` per-run parameter array
-    (default empty); ``events`` an event function, then ``terminal`` (one flag
-    per event, which also gives the number of events) is required.
-    """
-    y0 = np.ascontiguousarray(y0, dtype=np.float64)
-    if y0.ndim != 1 or y0.size == 0 or not np.all(np.isfinite(y0)):
-        raise ValueError("y0 must be a non-empty finite 1-D array")
-    t0, t_end = (float(v) for v in t_span)
-    if not (math.isfinite(t0) and math.isfinite(t_end)):
-        raise ValueError("t_span must be finite")
-    run = np.zeros(0) if run is None else np.ascontiguousarray(run, dtype=np.float64).ravel()
-    rtol_a = np.asarray(rtol, dtype=np.float64)
-    atol_a = np.asarray(atol, dtype=np.float64)
-    for name, v in (("rtol", rtol_a), ("atol", atol_a)):
-        if v.ndim > 1 or (v.ndim == 1 and v.size != y0.size):
-            raise ValueError(f"{name} must be a scalar or have the length of y0")
-        if not np.all(np.isfinite(v)) or np.any(v < 0):
-            raise ValueError(f"{name} must be finite and >= 0")
-    if np.any(rtol_a <= 0):
-        raise ValueError("rtol must be > 0")
-    rtol_c = float(rtol_a) if rtol_a.ndim == 0 else np.ascontiguousarray(rtol_a)
-    atol_c = float(atol_a) if atol_a.ndim == 0 else np.ascontiguousarray(atol_a)
-    if events is None:
-        if terminal is not None and len(terminal) != 0:
-            raise ValueError("terminal given without events")
-        events = no_events
-        terminal = np.zeros(0, dtype=np.bool_)
-    else:
-        if terminal is None:
-            raise ValueError("terminal (one flag per event) is required with events")
-        terminal = np.ascontiguousarray(terminal, dtype=np.bool_).ravel()
-    direction = 1.0 if t_end >= t0 else -1.0
-    ts = np.zeros(0) if sample_times is None else np.ascontiguousarray(sample_times, dtype=np.float64).ravel()
-    if ts.size:
-        if not np.all(np.isfinite(ts)) or np.any(np.diff(ts) * direction < 0):
-            raise ValueError("sample_times must be finite and sorted in the direction of integration")
-        if (ts[0] - t0) * direction < 0 or (ts[-1] - t_end) * direction > 0:
-            raise ValueError("sample_times must lie within t_span")
-    if int(max_steps) < 1 or not event_tol > 0 or not math.isfinite(first_step):
-        raise ValueError("need max_steps >= 1, event_tol > 0 and a finite first_step")
-    r = integrate(rhs, events, y0, t0, t_end, shared, run, ts, rtol_c, atol_c, terminal,
-                  int(max_steps), float(event_tol), float(first_step))
-    return Solution(ts, r[0], int(r[1]), int(r[2]), float(r[3]), r[4], r[5], r[6], r[7], r[8],
-                    int(r[10]), int(r[11]), int(r[12]))
+    def solve(rhs, y0, t_span, *, shared=(), run=None, events=None, terminal=None, sample_times=None,
+              rtol=1e-8, atol=1e-10, max_steps=1_000_000, event_tol=1e-12, first_step=0.0) -> Solution:
+        """Validated front end of :func:`integrate` (see the module docstring).
+
+        ``y0`` (n,), ``t_span = (t0, t_end)``; ``run`` per-run parameter array
+        (default empty); ``events`` an event function, then ``terminal`` (one flag
+        per event, which also gives the number of events) is required.
+        """
+        y0 = np.ascontiguousarray(y0, dtype=np.float64)
+        if y0.ndim != 1 or y0.size == 0 or not np.all(np.isfinite(y0)):
+            raise ValueError("y0 must be a non-empty finite 1-D array")
+        t0, t_end = (float(v) for v in t_span)
+        if not (math.isfinite(t0) and math.isfinite(t_end)):
+            raise ValueError("t_span must be finite")
+        run = np.zeros(0) if run is None else np.ascontiguousarray(run, dtype=np.float64).ravel()
+        rtol_a = np.asarray(rtol, dtype=np.float64)
+        atol_a = np.asarray(atol, dtype=np.float64)
+        for name, v in (("rtol", rtol_a), ("atol", atol_a)):
+            if v.ndim > 1 or (v.ndim == 1 and v.size != y0.size):
+                raise ValueError(f"{name} must be a scalar or have the length of y0")
+            if not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ValueError(f"{name} must be finite and >= 0")
+        if np.any(rtol_a <= 0):
+            raise ValueError("rtol must be > 0")
+        rtol_c = float(rtol_a) if rtol_a.ndim == 0 else np.ascontiguousarray(rtol_a)
+        atol_c = float(atol_a) if atol_a.ndim == 0 else np.ascontiguousarray(atol_a)
+        if events is None:
+            if terminal is not None and len(terminal) != 0:
+                raise ValueError("terminal given without events")
+            events = no_events
+            terminal = np.zeros(0, dtype=np.bool_)
+        else:
+            if terminal is None:
+                raise ValueError("terminal (one flag per event) is required with events")
+            terminal = np.ascontiguousarray(terminal, dtype=np.bool_).ravel()
+        direction = 1.0 if t_end >= t0 else -1.0
+        ts = np.zeros(0) if sample_times is None else np.ascontiguousarray(sample_times, dtype=np.float64).ravel()
+        if ts.size:
+            if not np.all(np.isfinite(ts)) or np.any(np.diff(ts) * direction < 0):
+                raise ValueError("sample_times must be finite and sorted in the direction of integration")
+            if (ts[0] - t0) * direction < 0 or (ts[-1] - t_end) * direction > 0:
+                raise ValueError("sample_times must lie within t_span")
+        if int(max_steps) < 1 or not event_tol > 0 or not math.isfinite(first_step):
+            raise ValueError("need max_steps >= 1, event_tol > 0 and a finite first_step")
+        r = integrate(rhs, events, y0, t0, t_end, shared, run, ts, rtol_c, atol_c, terminal,
+                      int(max_steps), float(event_tol), float(first_step))
+        return Solution(ts, r[0], int(r[1]), int(r[2]), float(r[3]), r[4], r[5], r[6], r[7], r[8],
+                        int(r[10]), int(r[11]), int(r[12]))
+
+    solve.__qualname__ = "solve"
+    solve.__module__ = integrate.py_func.__module__
+    return solve
+
+
+solve = make_solve(integrate)
