@@ -83,33 +83,6 @@ def make_observer(height_kernel, speed_kernel):
     return observe
 
 
-@nb.njit(cache=True)
-def vehicle_events(t, y, shared, run, out):
-    """Event functions; each fires where it changes sign.
-
-    Per vehicle: ``CAP`` r - (R0 + R_v) (only with a cap), ``FRAME``
-    (R - R_v) - r, ``APSIS`` r . u (the sign of dr/dt: - to + at a periapsis,
-    + to - at an apoapsis). Then one per pair: distance - (R_vi + R_vj).
-    """
-    bounds = shared[1]
-    frame, cap = bounds[0], bounds[1]
-    n = y.shape[0] // 3
-    for i in range(n):
-        x0, y0, psi = y[3 * i], y[3 * i + 1], y[3 * i + 2]
-        r = math.hypot(x0, y0)
-        a = run[NP * i + RADIUS]
-        e = EVENTS_PER_VEHICLE * i
-        out[e + CAP] = r - (cap + a) if cap > 0.0 else 1.0
-        out[e + FRAME] = (frame - a) - r if frame < math.inf else 1.0
-        out[e + APSIS] = x0 * math.cos(psi) + y0 * math.sin(psi)
-    k = EVENTS_PER_VEHICLE * n
-    for i in range(n):
-        for j in range(i + 1, n):
-            d = math.hypot(y[3 * i] - y[3 * j], y[3 * i + 1] - y[3 * j + 1])
-            out[k] = d - (run[NP * i + RADIUS] + run[NP * j + RADIUS])
-            k += 1
-
-
 # -- many vehicles: all slopes at once, rigid groups, one contact event ----------
 
 def per_vehicle_slopes(slope_kernel):
@@ -186,7 +159,9 @@ BOUND_FRAME, BOUND_CAP, BOUND_APSIDES = 0, 1, 2
 def system_events(t, y, shared, run, out):
     """Event functions for any number of vehicles.
 
-    Per vehicle as :func:`vehicle_events` (``APSIS`` only where
+    Per vehicle: ``CAP`` r - (R0 + R_v) (only with a cap), ``FRAME``
+    (R - R_v) - r, ``APSIS`` r . u (the sign of dr/dt: - to + at a
+    periapsis, + to - at an apoapsis; only where
     ``shared[1][BOUND_APSIDES]`` is set; else a constant 1). Then, where
     ``out`` has room for it, one contact event for all pairs: the smallest gap
     between vehicles not in one rigid group (``shared[2]``), found on a grid
