@@ -85,12 +85,18 @@ def main(n_runs=1000, n_scipy=10):
     run = simulate(field, [CAR] * n_runs, y0s, DURATION, sample_rate=0, rtol=RTOL, atol=ATOL, coupled=False)
     engine = (time.perf_counter() - t) / n_runs
     outcomes = {k: run.outcome.count(k) for k in set(run.outcome)}
+    simulate(field, [CAR] * 2, y0s[:2], 1.0, sample_rate=0, coupled=False, integrator="dop853")  # compile
+    t = time.perf_counter()
+    run853 = simulate(field, [CAR] * n_runs, y0s, DURATION, sample_rate=0, rtol=RTOL, atol=ATOL,
+                      coupled=False, integrator="dop853")
+    engine853 = (time.perf_counter() - t) / n_runs
     t = time.perf_counter()
     ref_scipy = np.array([scipy_run(y0) for y0 in y0s[:n_scipy]])
     scipy_time = (time.perf_counter() - t) / n_scipy
     tight = simulate(field, [CAR] * 50, y0s[:50], DURATION, sample_rate=0, rtol=1e-13, atol=1e-15,
                      coupled=False)
     end_error = np.max(np.hypot(*(run.final[:50, :2] - tight.final[:, :2]).T))
+    end_error853 = np.max(np.hypot(*(run853.final[:50, :2] - tight.final[:, :2]).T))
     scipy_gap = np.max(np.hypot(*(run.final[:n_scipy, :2] - ref_scipy[:, :2]).T))
 
     rhs, _ = compiled(field, constant_speed)
@@ -108,6 +114,8 @@ def main(n_runs=1000, n_scipy=10):
           f"{run.n_steps.mean():.0f} steps per run")
     print(f"SciPy solve_ivp RK45 (pure Python rhs): {scipy_time * 1e3:.1f} ms per run ({n_scipy} runs)")
     print(f"speed-up: {scipy_time / engine:.0f}x")
+    print(f"engine with DOP853: {engine853 * 1e3:.3f} ms per run, {run853.n_steps.mean():.0f} steps per run, "
+          f"speed-up {scipy_time / engine853:.0f}x, end points within {end_error853:.2e} m of the reference")
     print(f"end points vs a tight reference (rtol 1e-13), 50 runs: max {end_error:.2e} m")
     print(f"end points engine vs SciPy, {n_scipy} runs: max {scipy_gap:.2e} m")
     print(f"one rhs evaluation: {rhs_ns:.0f} ns (lone car on the annulus: ~110 flops, 1 log, "
