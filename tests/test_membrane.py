@@ -191,7 +191,7 @@ def test_lone_vehicle_height_depends_only_on_radius(membrane):
         np.testing.assert_allclose(z, single, rtol=1e-15)
 
 
-def test_cap_deepens_the_vehicles_own_dent_near_the_centre():
+def test_cap_pins_the_vehicles_own_dent_near_the_centre():
     """The cap pins the sheet: the vehicle's dent near the centre is shallower
     than on the disc, which the disc formula cannot show."""
     own = {}
