@@ -173,11 +173,20 @@ def test_imbalance_changes_eccentricity_as_exp_minus_epsilon_phi_over_2():
 
 
 def test_independent_batch_equals_lone_runs():
-    starts = [initial_state(0.6, 0.0, math.pi / 2), initial_state(0.5, 1.0, math.radians(120))]
-    batch = simulate(FIELD, [HEAVY, HEAVY], starts, 20.0, coupled=False)
+    """A batch's Run (assembled for all runs at once) holds what each run gives alone:
+    states, observations, outcome (one run ends at the cap), end and apsides."""
+    starts = [initial_state(0.6, 0.0, math.pi / 2), initial_state(0.5, 1.0, math.radians(120)),
+              initial_state(0.5, 0.0, math.radians(170))]
+    batch = simulate(FIELD, [HEAVY] * 3, starts, 20.0, coupled=False)
+    assert batch.outcome == ["running", "running", "cap"]
     for i, start in enumerate(starts):
         lone = simulate(FIELD, [HEAVY], [start], 20.0)
         np.testing.assert_array_equal(batch.states[:, i], lone.states[:, 0])
+        np.testing.assert_array_equal(batch.observed[:, i], lone.observed[:, 0])
+        assert batch.outcome[i] == lone.outcome[0]
+        assert batch.t_end[i] == lone.t_end[0]
+        np.testing.assert_array_equal(batch.apsides[i], lone.apsides[0])
+    assert len(batch.apsides[0]) > 2 and len(batch.apsides[2]) < len(batch.apsides[0])
 
 
 def test_cap_event_is_located_on_the_rim():

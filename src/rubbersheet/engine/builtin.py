@@ -79,16 +79,25 @@ def rates(slope, t, y, shared, run, dydt):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
+def coupled_membrane_rhs(t, y, shared, run, dydt):
+    """:func:`rates` on the membrane for two or more coupled vehicles (the
+    pair sum). It allocates nothing, so it runs without numba's reference
+    counting of its arrays (``_nrt=False``: 64 -> 24 ns a call)."""
+    rates(membrane_slope, t, y, shared, run, dydt)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def membrane_rhs(t, y, shared, run, dydt):
-    """:func:`rates` on the membrane; for a lone vehicle with the small kernel
-    :func:`lone_membrane_slope` (the same values: a right-hand side that can
-    call the pair sum costs a lone vehicle about twice the time,
-    docs/performance.md). It allocates nothing, so it runs without numba's
-    reference counting of its arrays (``_nrt=False``: 64 -> 24 ns a call)."""
+    """:func:`rates` on the membrane. Inlined into the integrators for a lone
+    vehicle, with the small kernel :func:`lone_membrane_slope` (the same
+    values as the pair sum; a call would cost the lone vehicle's right-hand
+    side about 25 ns of its 35, docs/performance.md); coupled vehicles call
+    :func:`coupled_membrane_rhs` (inlined, the pair sum would multiply the
+    compile time)."""
     if y.shape[0] == 3:
         rates(lone_membrane_slope, t, y, shared, run, dydt)
     else:
-        rates(membrane_slope, t, y, shared, run, dydt)
+        coupled_membrane_rhs(t, y, shared, run, dydt)
 
 
 @nb.njit(cache=True, error_model="numpy")

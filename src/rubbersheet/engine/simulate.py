@@ -448,26 +448,37 @@ def _coupled_segments(system, observe, y0, duration, shared, table, times, rtol,
 
 
 def _apsides(ev_index, ev_dir, ev_time, ev_state, vehicle, n):
-    rows = []
-    for idx, d, t, y in zip(ev_index, ev_dir, ev_time, ev_state):
-        if idx == EVENTS_PER_VEHICLE * vehicle + APSIS:
-            x0, y0, psi = y[3 * vehicle:3 * vehicle + 3]
-            sense = math.copysign(1.0, x0 * math.sin(psi) - y0 * math.cos(psi))
-            rows.append((t, math.hypot(x0, y0), math.atan2(y0, x0), float(d), sense))
-    return np.array(rows).reshape(-1, 5)
+    """The apsis events of one vehicle of a system: rows (t, r, phi, kind, sense)."""
+    hit = ev_index == EVENTS_PER_VEHICLE * vehicle + APSIS
+    return _apsis_rows(ev_time[hit], ev_dir[hit], ev_state[hit][:, 3 * vehicle:3 * vehicle + 3])
+
+
+def _apsis_rows(t, kind, state):
+    """Rows (t, r, phi, kind (+1 periapsis, -1 apoapsis), orbit sense (+1 ccw))
+    of apsis events at times t with states (x, y, psi)."""
+    x, y, psi = state[:, 0], state[:, 1], state[:, 2]
+    sense = np.copysign(1.0, x * np.sin(psi) - y * np.cos(psi))
+    return np.column_stack([t, np.hypot(x, y), np.arctan2(y, x), kind.astype(float), sense]).reshape(-1, 5)
 
 
 def _batch_run(r, times, n, table, shared, observe):
+    """The :class:`Run` of a batch of lone-vehicle systems (vectorised over runs:
+    per-run Python here would cost as much as the integration itself)."""
     samples, n_filled, status, t_final, y_final, ev_index, ev_dir, ev_time, ev_state, n_logged = r[:10]
-    for i, s in enumerate(status):
-        _check_status(s, t_final[i], y_final[i], i)
-    outcome, apsides = [], []
+    failed = np.flatnonzero(status < 0)
+    if failed.size:
+        i = int(failed[0])
+        _check_status(status[i], t_final[i], y_final[i], i)
+    logged = np.arange(ev_index.shape[1]) < n_logged[:, None]
+    last = (ev_index[np.arange(n), np.maximum(n_logged - 1, 0)] if ev_index.shape[1]
+            else np.full(n, -1))
+    outcome = np.where(status != 1, "running", np.where(last == CAP, "cap", "frame")).tolist()
+    hit = logged & (ev_index == APSIS)
+    rows = _apsis_rows(ev_time[hit], ev_dir[hit], ev_state[hit])
+    apsides = np.split(rows, np.cumsum(hit.sum(axis=1))[:-1])
     observed = np.full((len(times), n, 3), np.nan)
-    for i in range(n):
-        log = slice(0, n_logged[i])
-        terminal_index = int(ev_index[i, n_logged[i] - 1]) if status[i] == 1 else None
-        outcome.append(_outcome_of(ev_index[i, log], terminal_index, 1)[0])
-        apsides.append(_apsides(ev_index[i, log], ev_dir[i, log], ev_time[i, log], ev_state[i, log], 0, 1))
-        observed[:, i] = _observe(times, samples[i], table[i:i + 1], shared, observe, 1)[:, 0]
+    if len(times):
+        for i in range(n):
+            observed[:, i] = _observe(times, samples[i], table[i:i + 1], shared, observe, 1)[:, 0]
     states = np.transpose(samples, (1, 0, 2))
     return Run(times, states, observed, outcome, t_final.copy(), y_final.copy(), apsides, r[10].copy())
