@@ -1,28 +1,37 @@
-"""Run a scenario end to end: engine, trajectory Dataset, summary, figure."""
+"""Run a scenario end to end: engine, trajectory, summary.
+
+:func:`simulate_scenario` gives the trajectory as an
+:class:`~rubbersheet.io.trajectory.Trajectory` (no xarray: what ``rubbersheet
+simulate`` and ``demo`` write), :func:`run_scenario` as an xarray Dataset.
+"""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..analysis.summary import summarize
 from ..engine.fields import MembraneField
 from ..engine.simulate import IntegrationError, initial_state, simulate
 from ..io.citation import with_citation
-from ..io.trajectory import to_dataset
+from ..io.trajectory import Trajectory
 
 
-def run_scenario(scenario, progress=None):
+def simulate_scenario(scenario, progress=None):
     """Simulate a validated :class:`~rubbersheet.io.scenario.Scenario`.
 
-    Returns ``(run, dataset, summary)``; the summary's ``output`` is empty
-    until the caller writes the files; its ``citation`` is the paper's
-    (:mod:`rubbersheet.io.citation`). ``progress(fraction)``: see
-    :func:`~rubbersheet.engine.simulate.simulate`.
+    Returns ``(run, trajectory, summary)``: the engine's run (an ensemble for
+    a noisy scenario, :func:`ensemble_trajectory`), its
+    :class:`~rubbersheet.io.trajectory.Trajectory` and the JSON summary, whose
+    ``output`` is empty until the caller writes the files and whose
+    ``citation`` is the paper's (:mod:`rubbersheet.io.citation`).
+    ``progress(fraction)``: see :func:`~rubbersheet.engine.simulate.simulate`.
     """
     setups = scenario.vehicles
     initial = [initial_state(v.r0, v.phi0, v.heading0) for v in setups]
     if scenario.noisy:
-        return run_ensemble(scenario, progress)
+        return ensemble_trajectory(scenario, progress)
     try:
         run = simulate(MembraneField(scenario.membrane), [v.vehicle for v in setups], initial,
                        scenario.duration, speeds=[v.speed for v in setups],
@@ -33,16 +42,23 @@ def run_scenario(scenario, progress=None):
     except IntegrationError as exc:
         raise ValueError(integration_failure(scenario, exc)) from None
     names = [v.name for v in setups]
-    return (run, to_dataset(run, names, scenario.text),
+    return (run, Trajectory.from_run(run, names, scenario.text),
             with_citation(summarize(run, names, scenario.duration, speeds=[v.speed for v in setups])))
 
 
-def run_ensemble(scenario, progress=None, first_trial: int = 0, trials=None):
+def run_scenario(scenario, progress=None):
+    """:func:`simulate_scenario` with the trajectory as an xarray Dataset
+    (:mod:`rubbersheet.io.trajectory`): ``(run, dataset, summary)``."""
+    run, trajectory, summary = simulate_scenario(scenario, progress)
+    return run, trajectory.to_dataset(), summary
+
+
+def ensemble_trajectory(scenario, progress=None, first_trial: int = 0, trials=None):
     """The trials of a noisy scenario (engine.noise.simulate_ensemble): one
-    column per (trial, vehicle) named ``NAME.tK``; the Dataset adds the
+    column per (trial, vehicle) named ``NAME.tK``; the trajectory adds the
     coordinates ``trial`` and ``template`` (the vehicle's name) and the
     variable ``epsilon`` (the imbalance each trial drew); the summary adds
-    ``ensemble`` (analysis.ensemble). Returns ``(ensemble, dataset, summary)``."""
+    ``ensemble`` (analysis.ensemble). Returns ``(ensemble, trajectory, summary)``."""
     from ..analysis.ensemble import summarize_ensemble, trial_name
     from ..engine.noise import simulate_ensemble
 
@@ -55,10 +71,19 @@ def run_ensemble(scenario, progress=None, first_trial: int = 0, trials=None):
                           sample_rate=scenario.sample_rate, coupled=scenario.coupled, stop_on=scenario.stop_on,
                           rtol=scenario.rtol, atol=scenario.rtol * 1e-3, progress=progress)
     names = [trial_name(setups[i].name, k) for k, i in zip(e.trial, e.vehicle)]
-    ds = to_dataset(e.run, names, scenario.text)
-    ds = ds.assign_coords(trial=("vehicle", e.trial), template=("vehicle", [setups[i].name for i in e.vehicle]))
-    ds["epsilon"] = ("vehicle", e.bias, {"units": "1", "long_name": "imbalance epsilon of the trial"})
-    return e, ds, summarize_ensemble(e.run, names, scenario.duration, e.trial)
+    trajectory = Trajectory.from_run(e.run, names, scenario.text)
+    trajectory.coords.update(trial=(("vehicle",), np.asarray(e.trial), {}),
+                             template=(("vehicle",), np.array([setups[i].name for i in e.vehicle]), {}))
+    trajectory.variables["epsilon"] = (("vehicle",), np.asarray(e.bias, dtype=float),
+                                       {"units": "1", "long_name": "imbalance epsilon of the trial"})
+    return e, trajectory, summarize_ensemble(e.run, names, scenario.duration, e.trial)
+
+
+def run_ensemble(scenario, progress=None, first_trial: int = 0, trials=None):
+    """:func:`ensemble_trajectory` with the trajectory as an xarray Dataset:
+    ``(ensemble, dataset, summary)``."""
+    e, trajectory, summary = ensemble_trajectory(scenario, progress, first_trial, trials)
+    return e, trajectory.to_dataset(), summary
 
 
 def integration_failure(scenario, exc) -> str:
