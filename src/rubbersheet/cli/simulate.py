@@ -9,9 +9,11 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
-from .common import Commands, InputError, check_output_dir, out, reports_bad_input, run_progress
+from .common import (Commands, InputError, check_output_dir, err, out, reports_bad_input,
+                     run_progress)
 
 command = Commands()
 
@@ -92,26 +94,64 @@ def membrane(
         out.print(f"figure: {save_figure(figure, output / 'membrane-3d.png', dpi=130)}")
 
 
-def _simulate(scenario, output: Path, stem: str, as_json: bool, extra=None, formats=()):
+SWARM_FIGURE_FROM = 21  # vehicles: from here the figure shows the crowd (plot.swarm_figure), not each path
+FIGURE_DPI = 120
+
+
+def _simulate(load, output: Path, stem: str, as_json: bool, extra=None, formats=()):
+    """Simulate the scenario ``load()`` returns and write ``STEM.nc``,
+    ``STEM.png`` (drawn by a worker process, :mod:`rubbersheet.cli.figures`,
+    started before the scenario and the engine load) and the ``formats``.
+    ``extra(scenario, run, ds)``: a built-in experiment's measures, from the
+    run and its Dataset."""
+    from .figures import FigureError, FigureWorker
+
+    figures = FigureWorker.start()
+    try:
+        scenario = load()
+        if figures is not None:
+            figures.sheet(scenario.membrane, FIGURE_DPI)
+        return _run_and_write(scenario, figures, output, stem, as_json, extra, formats)
+    except FigureError as exc:
+        err.print(f"[bold red]error:[/] the figure {escape(str(output / f'{stem}.png'))} was not written: "
+                  f"{escape(str(exc))}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1) from None
+    finally:
+        if figures is not None:
+            figures.stop()
+
+
+def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, extra, formats):
     import json
 
-    from .. import plot
-    from ..io.export import write_exports
-    from ..io.files import save_figure
+    from ..experiments.runner import describe, simulate_scenario
     from ..io.trajectory import write_netcdf
-    from ..experiments.runner import describe, run_scenario
 
     with run_progress(PROGRESS_LABEL) as advance:
-        run, ds, summary = run_scenario(scenario, progress=advance)
-    nc = write_netcdf(ds, output / f"{stem}.nc")
-    paths = plot.swarm_figure if ds.sizes["vehicle"] > 20 else plot.paths_figure
-    png = save_figure(paths(scenario.membrane, ds, stem), output / f"{stem}.png", dpi=120)
+        run, trajectory, summary = simulate_scenario(scenario, progress=advance)
+    kind = "swarm" if trajectory.sizes["vehicle"] >= SWARM_FIGURE_FROM else "paths"
+    png = output / f"{stem}.png"
+    if figures is not None:  # drawn there while this process writes the rest
+        figures.draw(kind, png, stem, FIGURE_DPI,
+                     {k: trajectory[k] for k in ("time", "vehicle", "x", "y")})
+    nc = write_netcdf(trajectory, output / f"{stem}.nc")
+    ds = trajectory.to_dataset() if formats or extra is not None else None  # xarray only for these
     summary["output"] = str(nc)
     if formats:  # the lab's formats (io/export.py, docs/motive-csv.md)
+        from ..io.export import write_exports
+
         summary["exports"] = [str(p) for p in write_exports(ds, output, stem, formats)]
-    measures = extra(run, ds) if extra is not None else None  # of a built-in experiment
+    measures = extra(scenario, run, ds) if extra is not None else None  # of a built-in experiment
     if measures:
         summary["experiment"] = measures
+    if figures is not None:
+        png = figures.result()
+    else:
+        from .. import plot
+        from ..io.files import save_figure
+
+        paths = plot.swarm_figure if kind == "swarm" else plot.paths_figure
+        png = save_figure(paths(scenario.membrane, trajectory, stem), png, dpi=FIGURE_DPI)
     if as_json:
         print(json.dumps(summary))
     else:
@@ -140,8 +180,6 @@ def simulate(
 ):
     """Simulate a scenario: writes the trajectory (NetCDF), a figure of the paths and, on request,
     plain CSV and Motive CSV."""
-    from ..io.scenario import load
-
     formats = [name for name, wanted in (("csv", csv), ("motive", motive)) if wanted]
     if list_presets:
         from ..io.presets import FAMILIES, preset_names
@@ -155,15 +193,27 @@ def simulate(
     stem = preset if preset is not None else scenario.stem
     check_output_dir(output, writes=[f"{stem}.nc", f"{stem}.png"] + ([f"{stem}.csv"] if csv else [])
                      + ([f"{stem}-motive.csv"] if motive else []))
+    # the scenario loads (with numba) in _simulate, after it has started the figure's worker
     if preset is not None:
-        from ..experiments import preset_outputs
-        from ..io.presets import load_preset
+        def chosen_preset():
+            from ..io.presets import load_preset
 
-        chosen = load_preset(preset)
-        _simulate(chosen, output, preset, as_json,
-                  extra=lambda run, ds: preset_outputs(preset, chosen, run, ds, output, preset), formats=formats)
+            return load_preset(preset)
+
+        def measures(chosen, run, ds):
+            from ..experiments import preset_outputs
+
+            return preset_outputs(preset, chosen, run, ds, output, preset)
+
+        _simulate(chosen_preset, output, preset, as_json, extra=measures, formats=formats)
         return
-    _simulate(load(scenario), output, scenario.stem, as_json, formats=formats)
+
+    def scenario_file():
+        from ..io.scenario import load
+
+        return load(scenario)
+
+    _simulate(scenario_file, output, scenario.stem, as_json, formats=formats)
 
 
 @command()
@@ -173,7 +223,11 @@ def demo(
     as_json: bool = typer.Option(False, "--json", help="print the JSON summary on stdout, nothing else"),
 ):
     """Run the embedded demo: the heavy car on the D = 13.9 cm sheet for 120 s."""
-    from ..io.scenario import DEMO, parse
-
     check_output_dir(output, writes=["demo.nc", "demo.png"])
-    _simulate(parse(DEMO, "<demo>"), output, "demo", as_json)
+
+    def demo_scenario():
+        from ..io.scenario import DEMO, parse
+
+        return parse(DEMO, "<demo>")
+
+    _simulate(demo_scenario, output, "demo", as_json)

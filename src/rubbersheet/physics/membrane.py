@@ -167,6 +167,16 @@ class Membrane:
             z = z + self.log_coefficient * np.log(r / self.radius)
         return z
 
+    def bare_height_grid(self, n: int = 161):
+        """The unloaded sheet over the frame's square [-R, R]^2 on an n x n
+        grid: ``(g, Z)``, ``g`` (n,) the coordinates (m) along x and along y,
+        ``Z`` (n, n) the height (m) at ``(x, y) = (g[j], g[i])``, NaN outside
+        the frame (the background of the paths figure,
+        :func:`rubbersheet.plot.paths_figure`)."""
+        g = np.linspace(-self.radius, self.radius, n)
+        r = np.hypot(*np.meshgrid(g, g))
+        return g, np.where(r <= self.radius, self.bare_height(np.minimum(r, self.radius), 0 * r), np.nan)
+
     def bare_slope(self, r):
         """dZ/dr of the unloaded sheet at radius r (m), vectorised."""
         r = np.asarray(r, dtype=float)

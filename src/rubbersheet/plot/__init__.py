@@ -53,27 +53,57 @@ def membrane_figure(membrane, positions=(), masses=(), radii=(), resolution=181)
     return fig
 
 
+PATHS_LEVELS = 20  # filled contours of the paths figure's bare sheet
+# The paths figures' fixed layout (fractions of the 11 x 4.6 in figure): the
+# axes as constrained_layout places them, at a fraction of its cost
+# (constrained_layout solves the layout at every draw: about half the time of
+# drawing and saving the figure).
+PATHS_LAYOUT = dict(left=0.02, right=0.985, bottom=0.105, top=0.94, wspace=0.17)
+
+
 def paths_figure(membrane, ds, title=""):
-    """Vehicle paths over the bare sheet (top view) and r(t) of each vehicle."""
-    R = membrane.radius
-    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
-    grid = np.linspace(-R, R, 161)
+    """Vehicle paths over the bare sheet (top view) and r(t) of each vehicle.
+
+    ``membrane``: a :class:`~rubbersheet.physics.membrane.Membrane`; ``ds``:
+    the trajectory (an xarray Dataset, a
+    :class:`~rubbersheet.io.trajectory.Trajectory`, or any mapping with
+    ``time``, ``vehicle``, ``x`` and ``y``)."""
+    grid, z = membrane.bare_height_grid()
+    return draw_paths(paths_background(membrane.radius, membrane.cap_radius, grid, z), ds, title)
+
+
+def paths_background(radius, cap_radius, grid, z):
+    """The paths figure before the paths: the bare sheet ``z`` (m, on
+    ``grid`` x ``grid``, m; :meth:`~rubbersheet.physics.membrane.Membrane.bare_height_grid`)
+    in a frame of ``radius`` (m) with a cap of ``cap_radius`` (m, 0: none),
+    and the axes of r(t). Plain numbers and arrays, so that it can be drawn
+    in a process without the compiled physics (:mod:`rubbersheet.plot.worker`)."""
+    R = radius
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.6))
+    fig.subplots_adjust(**PATHS_LAYOUT)
     gx, gy = np.meshgrid(grid, grid)
-    r = np.hypot(gx, gy)
-    z = np.where(r <= R, membrane.bare_height(np.minimum(r, R), 0 * r), np.nan)
-    top.contourf(gx, gy, 100 * z, levels=20, cmap="Greys_r", alpha=0.6)
+    top.contourf(gx, gy, 100 * np.asarray(z), levels=PATHS_LEVELS, cmap="Greys_r", alpha=0.6)
     top.add_patch(plt.Circle((0, 0), R, fill=False, color="black", lw=1))
-    if membrane.has_cap:
-        top.add_patch(plt.Circle((0, 0), membrane.cap_radius, color="black"))
-    for name in ds.vehicle.values:
-        v = ds.sel(vehicle=name)
-        line, = top.plot(v.x, v.y, lw=0.8, label=str(name))
-        top.plot(v.x[0], v.y[0], "o", color=line.get_color(), ms=4)
-        side.plot(ds.time, np.hypot(v.x, v.y), lw=0.8, color=line.get_color(), label=str(name))
+    if cap_radius > 0:
+        top.add_patch(plt.Circle((0, 0), cap_radius, color="black"))
     top.set_aspect("equal")
-    top.set(xlim=(-R, R), ylim=(-R, R), xlabel="x (m)", ylabel="y (m)", title=title or "paths")
+    top.set(xlim=(-R, R), ylim=(-R, R), xlabel="x (m)", ylabel="y (m)", title="paths")
     side.set(xlabel="time (s)", ylabel="r (m)", title="distance from the centre")
     side.grid(alpha=0.3)
+    return fig
+
+
+def draw_paths(fig, ds, title=""):
+    """Add the paths of ``ds`` (see :func:`paths_figure`) to a
+    :func:`paths_background`; returns the figure."""
+    top, side = fig.axes[:2]
+    times, x, y = np.asarray(ds["time"]), np.asarray(ds["x"]), np.asarray(ds["y"])
+    for k, name in enumerate(np.asarray(ds["vehicle"])):
+        line, = top.plot(x[:, k], y[:, k], lw=0.8, label=str(name))
+        top.plot(x[0, k], y[0, k], "o", color=line.get_color(), ms=4)
+        side.plot(times, np.hypot(x[:, k], y[:, k]), lw=0.8, color=line.get_color(), label=str(name))
+    if title:
+        top.set_title(title)
     side.legend(fontsize=8)
     return fig
 
@@ -148,13 +178,21 @@ def controller_figure(result):
 
 def swarm_figure(membrane, ds, title=""):
     """Many vehicles: start and end positions (top view) and the spread of r
-    against time (median and 5-95 % band)."""
-    R = membrane.radius
-    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
-    x, y = ds.x.values, ds.y.values
+    against time (median and 5-95 % band). ``membrane``, ``ds``: see
+    :func:`paths_figure`."""
+    return draw_swarm(membrane.radius, membrane.cap_radius, ds, title)
+
+
+def draw_swarm(radius, cap_radius, ds, title=""):
+    """:func:`swarm_figure` of a frame of ``radius`` (m) with a cap of
+    ``cap_radius`` (m, 0: none): plain numbers, as :func:`paths_background`."""
+    R = radius
+    fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.6))
+    fig.subplots_adjust(**PATHS_LAYOUT)
+    times, x, y = np.asarray(ds["time"]), np.asarray(ds["x"]), np.asarray(ds["y"])
     top.add_patch(plt.Circle((0, 0), R, fill=False, color="black", lw=1))
-    if membrane.has_cap:
-        top.add_patch(plt.Circle((0, 0), membrane.cap_radius, color="black"))
+    if cap_radius > 0:
+        top.add_patch(plt.Circle((0, 0), cap_radius, color="black"))
     top.scatter(x[0], y[0], s=0.5, color="0.6", label="start")
     last = np.array([np.flatnonzero(np.isfinite(col))[-1] if np.isfinite(col).any() else 0 for col in x.T])
     top.scatter(x[last, np.arange(x.shape[1])], y[last, np.arange(x.shape[1])], s=0.5, color="C0",
@@ -166,8 +204,8 @@ def swarm_figure(membrane, ds, title=""):
     r = np.hypot(x, y)
     with np.errstate(all="ignore"):
         lo, mid, hi = np.nanpercentile(r, [5, 50, 95], axis=1)
-    side.fill_between(ds.time.values, lo, hi, alpha=0.3, label="5-95 %")
-    side.plot(ds.time.values, mid, label="median")
+    side.fill_between(times, lo, hi, alpha=0.3, label="5-95 %")
+    side.plot(times, mid, label="median")
     side.set(xlabel="time (s)", ylabel="r (m)", title="distance from the centre")
     side.grid(alpha=0.3)
     side.legend(fontsize=8)

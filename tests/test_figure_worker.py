@@ -1,0 +1,243 @@
+"""The figure of ``simulate`` / ``demo`` drawn by a worker process (issue 13:
+start-up): the commands' outputs from the command line, what they import,
+the worker's protocol, its failures and interrupts."""
+
+import io
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import rubbersheet
+from rubbersheet.cli import app
+from rubbersheet.cli import figures as figures_mod
+from rubbersheet.cli.figures import FigureError, FigureWorker
+from rubbersheet.io.trajectory import read_netcdf
+
+SRC = str(Path(rubbersheet.__file__).resolve().parent.parent)
+PNG = b"\x89PNG\r\n\x1a\n"
+SCENARIO = """
+[membrane]
+preset = "paper-D13.9"
+
+[[vehicle]]
+name = "a"
+preset = "paper-heavy"
+speed = 0.2
+r0 = 0.6
+heading0 = 90.0
+
+[[vehicle]]
+name = "b"
+preset = "paper-light"
+speed = 0.2
+r0 = 0.9
+phi0 = 180.0
+heading0 = 80.0
+
+[run]
+duration = 5.0
+"""
+
+
+def env(extra_path=()):
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, extra_path), SRC])}
+
+
+def command(args, cwd, extra_path=(), **kw):
+    return subprocess.run([sys.executable, "-m", "rubbersheet", *args], cwd=cwd, env=env(extra_path),
+                          capture_output=True, text=True, **kw)
+
+
+def is_png(path) -> bool:
+    return path.read_bytes()[:8] == PNG and path.stat().st_size > 10_000
+
+
+def sheet_message(radius=1.2, cap_radius=0.05, n=41):
+    """A bare sheet from plain numbers (a bowl), as the parent sends it."""
+    grid = np.linspace(-radius, radius, n)
+    r = np.hypot(*np.meshgrid(grid, grid))
+    return ("sheet", radius, cap_radius, grid, np.where(r <= radius, r**2 - radius**2, np.nan), 60)
+
+
+def paths(n_vehicles=2, n_time=200):
+    t = np.linspace(0, 10, n_time)
+    x = np.stack([0.5 * np.cos(t + k) for k in range(n_vehicles)], axis=1)
+    y = np.stack([0.5 * np.sin(t + k) for k in range(n_vehicles)], axis=1)
+    return dict(time=t, vehicle=np.array([f"v{k}" for k in range(n_vehicles)], dtype=object), x=x, y=y)
+
+
+def test_demo_from_the_command_line_writes_its_two_files_and_nothing_else(tmp_path):
+    done = command(["demo", "-o", str(tmp_path / "out"), "--json"], tmp_path)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["demo.nc", "demo.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert summary["output"] == str(out / "demo.nc") and is_png(out / "demo.png")
+    ds = read_netcdf(out / "demo.nc")
+    assert ds.sizes == {"time": 14401, "vehicle": 1} and ds.x.attrs["units"] == "m"
+    assert "Traceback" not in done.stderr
+
+
+def test_simulate_from_the_command_line_draws_every_vehicle(tmp_path):
+    (tmp_path / "two.toml").write_text(SCENARIO)
+    done = command(["simulate", "two.toml", "-o", "out"], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert f"figure: {Path('out') / 'two.png'}" in done.stdout
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["two.nc", "two.png"]
+    assert is_png(tmp_path / "out" / "two.png")
+    assert list(read_netcdf(tmp_path / "out" / "two.nc").vehicle.values) == ["a", "b"]
+
+
+IMPORTS = """
+import sys
+from rubbersheet.cli import app
+try:
+    app({args!r})
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print("loaded:", *(m for m in ("xarray", "pandas", "dask", "distributed", "matplotlib") if m in sys.modules))
+"""
+
+
+@pytest.mark.parametrize("args", [["demo", "-o", "out"], ["simulate", "two.toml", "-o", "out", "--json"]],
+                         ids=["demo", "simulate"])
+def test_the_commands_import_neither_xarray_pandas_dask_nor_matplotlib(tmp_path, args):
+    """Not timed: the modules whose import made the start-up slow stay out
+    of the command's process (matplotlib is the worker's)."""
+    (tmp_path / "two.toml").write_text(SCENARIO)
+    done = subprocess.run([sys.executable, "-c", IMPORTS.format(args=args)], cwd=tmp_path, env=env(),
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "loaded:", done.stdout
+    assert is_png(tmp_path / "out" / f"{'demo' if args[0] == 'demo' else 'two'}.png")
+
+
+WORKER = """
+import io, pickle, sys
+from rubbersheet.plot.worker import main
+messages = pickle.loads(sys.stdin.buffer.read())
+stdin = io.BytesIO(b"".join(pickle.dumps(m) for m in messages))
+code = main(stdin, sys.stdout)
+print("numba" in sys.modules, "rubbersheet.physics" in sys.modules, code)
+"""
+
+
+@pytest.mark.parametrize("n_vehicles, kind", [(2, "paths"), (30, "swarm")])
+def test_the_worker_draws_from_plain_arrays_without_numba(tmp_path, n_vehicles, kind):
+    path = tmp_path / "figure.png"
+    messages = [sheet_message(), ("draw", kind, str(path), "title", 60, paths(n_vehicles))]
+    done = subprocess.run([sys.executable, "-c", WORKER], input=pickle.dumps(messages), env=env(),
+                          capture_output=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.decode().split() == ["ok", str(path), "False", "False", "0"]
+    assert path.read_bytes()[:8] == PNG and sorted(p.name for p in tmp_path.iterdir()) == ["figure.png"]
+
+
+@pytest.mark.parametrize("messages", [[], [sheet_message()], ["garbage"]], ids=["nothing", "sheet", "garbage"])
+def test_the_worker_writes_nothing_at_the_end_of_its_input(tmp_path, messages):
+    worker = FigureWorker.spawn()
+    process = worker._process
+    for m in messages:
+        process.stdin.write(pickle.dumps(m) if m != "garbage" else b"not a pickle")
+    process.stdin.close()
+    assert process.wait(60) == 0
+    assert process.stdout.read() == b""
+    process.stdout.close()
+    worker._done = True
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_figure_that_cannot_be_written_is_one_line(tmp_path):
+    (tmp_path / "file").write_text("")
+    worker = FigureWorker.spawn()
+    worker._send(*sheet_message())
+    worker.draw("paths", tmp_path / "file" / "figure.png", "t", 60, paths())
+    with pytest.raises(FigureError) as info:
+        worker.result()
+    assert str(info.value) == f"File exists: {tmp_path / 'file'}"
+    worker.stop()
+
+
+def test_a_worker_that_fails_is_reported_in_one_line_without_a_traceback(tmp_path):
+    broken = tmp_path / "broken" / "matplotlib"
+    broken.mkdir(parents=True)
+    (broken / "__init__.py").write_text("raise ImportError('matplotlib is broken here')\n")
+    done = command(["demo", "-o", "out"], tmp_path, extra_path=[tmp_path / "broken"])
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert lines == [f"error: the figure {Path('out') / 'demo.png'} was not written: cannot start the "
+                     "figure worker: matplotlib is broken here"], done.stderr
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["demo.nc"]
+
+
+def test_a_worker_that_cannot_start_leaves_the_figure_to_this_process(tmp_path, monkeypatch):
+    def no_process(*args, **kwargs):
+        raise OSError("no processes here")
+
+    monkeypatch.setattr(figures_mod.subprocess, "Popen", no_process)
+    assert FigureWorker.spawn() is None
+    monkeypatch.setattr(FigureWorker, "start", classmethod(lambda cls: cls.spawn()))
+    result = CliRunner().invoke(app, ["demo", "-o", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.nc", "demo.png"] and is_png(tmp_path / "demo.png")
+
+
+def test_with_matplotlib_loaded_the_figure_is_drawn_here(tmp_path):
+    import matplotlib.pyplot  # noqa: F401
+
+    assert FigureWorker.start() is None
+    (tmp_path / "two.toml").write_text(SCENARIO)
+    result = CliRunner().invoke(app, ["simulate", str(tmp_path / "two.toml"), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["two.nc", "two.png"]
+
+
+@pytest.mark.parametrize("delay", [0.3, 1.0, 1.8])
+def test_an_interrupted_worker_leaves_no_partial_file(tmp_path, delay):
+    """SIGTERM (what stop() sends) at some moment of the drawing: the figure
+    is complete or absent, never half-written."""
+    worker = FigureWorker.spawn()
+    path = tmp_path / "figure.png"
+    worker._send(*sheet_message(n=161))
+    worker.draw("paths", path, "t", 120, paths(3, 20_000))
+    time.sleep(delay)
+    worker.stop()
+    assert worker._process.returncode in (0, 130, -signal.SIGTERM)
+    names = [p.name for p in tmp_path.iterdir()]
+    assert names in ([], ["figure.png"]), names
+    if names:
+        assert path.read_bytes()[:8] == PNG
+
+
+@pytest.mark.parametrize("delay", [0.5, 1.5])
+def test_ctrl_c_leaves_no_partial_file_and_no_worker(tmp_path, delay):
+    process = subprocess.Popen([sys.executable, "-m", "rubbersheet", "demo", "-o", "out"], cwd=tmp_path, env=env(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    time.sleep(delay)
+    os.killpg(process.pid, signal.SIGINT)  # as the terminal does: the command and its worker
+    _, stderr = process.communicate(timeout=120)
+    assert b"Traceback" not in stderr, stderr.decode()
+    for _ in range(50):  # the worker, in the same group, is gone too
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("a process of the command's group is still running")
+    out = tmp_path / "out"
+    names = sorted(p.name for p in out.iterdir()) if out.exists() else []
+    assert set(names) <= {"demo.nc", "demo.png"}, names
+    for name in names:
+        assert (out / name).stat().st_size > 10_000
