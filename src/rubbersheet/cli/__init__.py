@@ -8,6 +8,7 @@ ends with one line on stderr naming what is wrong and exit code 2.
 
 from __future__ import annotations
 
+import gc
 import sys
 
 import typer
@@ -44,7 +45,14 @@ for _module in COMMAND_MODULES:
 
 
 def main():  # pragma: no cover - console entry point
-    sys.exit(app())
+    try:
+        sys.exit(app())
+    finally:
+        # The interpreter's last garbage collection, at exit, walks every object
+        # numba and matplotlib created: 0.2-0.3 s of a command's wall time.
+        # Frozen objects are left to the process's end (and to reference
+        # counting, as at every exit); atexit handlers still run.
+        gc.freeze()
 
 
 __all__ = ["app", "err", "main", "out"]

@@ -36,9 +36,23 @@ def fingerprint(upto: str = COMPILED_LAYERS[-1]) -> str:
     return h.hexdigest()
 
 
+@functools.lru_cache(maxsize=None)
+def _in_package(py_file) -> tuple | None:
+    """The parts of a source file's path inside the package; None outside
+    (resolved once per file: the package's modules define some 100 cached
+    functions, and each asks at import)."""
+    try:
+        path = Path(py_file).resolve()
+    except OSError:
+        return None
+    return path.relative_to(PACKAGE).parts if path.is_relative_to(PACKAGE) else None
+
+
 def layer_of(py_file) -> str:
     """The compiled layer a source file belongs to (the last one if none)."""
-    parts = Path(py_file).resolve().relative_to(PACKAGE).parts
+    parts = _in_package(py_file)
+    if parts is None:
+        raise ValueError(f"{py_file} is not a source file of the package ({PACKAGE})")
     return parts[0] if parts[0] in COMPILED_LAYERS else COMPILED_LAYERS[-1]
 
 
@@ -47,11 +61,7 @@ class _Fresh:
 
     @classmethod
     def from_function(cls, py_func, py_file):
-        try:
-            inside = Path(py_file).resolve().is_relative_to(PACKAGE)
-        except OSError:
-            inside = False
-        return super().from_function(py_func, py_file) if inside else None
+        return super().from_function(py_func, py_file) if _in_package(py_file) is not None else None
 
     def get_source_stamp(self):
         return (super().get_source_stamp(), fingerprint(layer_of(self._py_file)))
