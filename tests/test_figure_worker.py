@@ -203,10 +203,21 @@ def test_with_matplotlib_loaded_the_figure_is_drawn_here(tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["two.nc", "two.png"]
 
 
+@pytest.fixture
+def sigpipe_default():
+    """SIGPIPE at its default action, which ends the process (gmsh leaves it so)."""
+    old = signal.signal(signal.SIGPIPE, signal.SIG_DFL) if hasattr(signal, "SIGPIPE") else None
+    yield
+    if old is not None:
+        signal.signal(signal.SIGPIPE, old)
+
+
 @pytest.mark.parametrize("delay", [0.3, 1.0, 1.8])
-def test_an_interrupted_worker_leaves_no_partial_file(tmp_path, delay):
+def test_an_interrupted_worker_leaves_no_partial_file(tmp_path, delay, sigpipe_default):
     """SIGTERM (what stop() sends) at some moment of the drawing: the figure
-    is complete or absent, never half-written."""
+    is complete or absent, never half-written; and a worker gone while its
+    input is still being written costs this process nothing, even with
+    SIGPIPE at its default."""
     worker = FigureWorker.spawn()
     path = tmp_path / "figure.png"
     worker._send(*sheet_message(n=161))
@@ -220,15 +231,29 @@ def test_an_interrupted_worker_leaves_no_partial_file(tmp_path, delay):
         assert path.read_bytes()[:8] == PNG
 
 
-@pytest.mark.parametrize("delay", [0.5, 1.5])
+def children(pid):
+    try:
+        return Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return []
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs /proc to see the worker start")
+@pytest.mark.parametrize("delay", [0.0, 0.8])
 def test_ctrl_c_leaves_no_partial_file_and_no_worker(tmp_path, delay):
+    """Ctrl-C (SIGINT to the command's process group, as the terminal sends
+    it) once the worker runs, and ``delay`` seconds later."""
     process = subprocess.Popen([sys.executable, "-m", "rubbersheet", "demo", "-o", "out"], cwd=tmp_path, env=env(),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    for _ in range(600):
+        if children(process.pid) or process.poll() is not None:
+            break
+        time.sleep(0.05)
     time.sleep(delay)
-    os.killpg(process.pid, signal.SIGINT)  # as the terminal does: the command and its worker
+    os.killpg(process.pid, signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert b"Traceback" not in stderr, stderr.decode()
-    for _ in range(50):  # the worker, in the same group, is gone too
+    for _ in range(100):  # the worker, in the same group, is gone too
         try:
             os.killpg(process.pid, 0)
         except ProcessLookupError:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import pickle
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -80,6 +81,11 @@ class FigureWorker:
         return cls(process)
 
     def _write(self):
+        if hasattr(signal, "pthread_sigmask"):
+            # a worker that ended early must give this thread EPIPE, not kill the
+            # process: Python ignores SIGPIPE, but a library may have restored
+            # its default (gmsh does)
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGPIPE})
         stdin = self._process.stdin
         try:
             while (data := self._queue.get()) is not None:

@@ -29,6 +29,11 @@ import sys
 
 
 def _interrupt(signum, frame):
+    # the first interrupt (SIGINT from the terminal, SIGTERM from the parent,
+    # often both) unwinds; later ones must not cut short the removal of a
+    # partial file (io.files.atomic_path)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
@@ -36,6 +41,8 @@ def main(stdin=None, stdout=None) -> int:
     """Serve one figure (see the module's docstring); returns the exit status."""
     stdin = sys.stdin.buffer if stdin is None else stdin
     stdout = sys.stdout if stdout is None else stdout
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # ignored, as the parent ignores it
+        signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         return _serve(stdin, stdout)
