@@ -266,3 +266,25 @@ def test_ctrl_c_leaves_no_partial_file_and_no_worker(tmp_path, delay):
     assert set(names) <= {"demo.nc", "demo.png"}, names
     for name in names:
         assert (out / name).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, code", [(["simulate", "--list-presets"], 0), (["demo", "-o", "file"], 2),
+                                        (["simulate", "--bogus"], 2), (["demo", "--help"], 0)])
+def test_a_command_that_draws_nothing_leaves_no_worker(tmp_path, args, code):
+    """The worker started before the arguments are parsed (cli.figures.prestart)
+    ends with a command that does not take it."""
+    (tmp_path / "file").write_text("")
+    process = subprocess.Popen([sys.executable, "-m", "rubbersheet", *args], cwd=tmp_path, env=env(),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == code, stderr.decode()
+    assert b"Traceback" not in stderr
+    for _ in range(100):
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("a process of the command's group is still running")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]

@@ -45,9 +45,13 @@ for _module in COMMAND_MODULES:
 
 
 def main():  # pragma: no cover - console entry point
+    from . import figures
+
+    figures.prestart(sys.argv[1:])  # simulate, demo: their figure's worker starts while typer parses
     try:
         sys.exit(app())
     finally:
+        figures.stop_prestarted()
         # The interpreter's last garbage collection, at exit, walks every object
         # numba and matplotlib created: 0.2-0.3 s of a command's wall time.
         # Frozen objects are left to the process's end (and to reference

@@ -63,9 +63,14 @@ class FigureWorker:
 
     @classmethod
     def start(cls) -> "FigureWorker | None":
-        """A running worker; None if matplotlib is already loaded in this
-        process (drawing here then costs less than starting a worker) or if
-        no worker can be started (:meth:`spawn`)."""
+        """A running worker (the one :func:`prestart` started, if any); None
+        if matplotlib is already loaded in this process (drawing here then
+        costs less than starting a worker) or if no worker can be started
+        (:meth:`spawn`)."""
+        global _prestarted
+        if _prestarted is not None:
+            worker, _prestarted = _prestarted, None
+            return worker
         if "matplotlib.pyplot" in sys.modules:
             return None
         return cls.spawn()
@@ -146,3 +151,29 @@ class FigureWorker:
         self._queue.put(None)
         self._writer.join(STOP_TIMEOUT)
         process.stdout.close()
+
+
+_prestarted: FigureWorker | None = None
+PRESTART_COMMANDS = ("demo", "simulate")
+NO_FIGURE_OPTIONS = {"-h", "--help", "--list-presets"}
+
+
+def prestart(args) -> None:
+    """Start the worker before the command line is parsed, when ``args``
+    (``sys.argv[1:]``) name a command that draws a run's figure: the parsing
+    (typer's, 0.1-0.2 s) then overlaps with the worker's start, which is the
+    longer of the two processes' paths on an idle machine. The command takes
+    it with :meth:`FigureWorker.start`; :func:`stop_prestarted` ends one
+    that no command took (bad input, ``--help``)."""
+    global _prestarted
+    if args[:1] and args[0] in PRESTART_COMMANDS and not NO_FIGURE_OPTIONS & set(args) \
+            and "matplotlib.pyplot" not in sys.modules:
+        _prestarted = FigureWorker.spawn()
+
+
+def stop_prestarted() -> None:
+    """Stop a worker :func:`prestart` started that no command took."""
+    global _prestarted
+    if _prestarted is not None:
+        worker, _prestarted = _prestarted, None
+        worker.stop()

@@ -6,8 +6,8 @@ numba and integrating there (the machine's second core). The worker reads
 pickled messages on stdin, from its parent only:
 
 - ``("sheet", radius, cap_radius, grid, z, dpi)``: the bare sheet (m; see
-  :func:`~rubbersheet.plot.paths_background`), drawn at once at the figure's
-  resolution;
+  :func:`~rubbersheet.plot.paths_background`), drawn at once (and rendered
+  once at the figure's resolution if the paths have not arrived yet);
 - ``("draw", kind, path, title, dpi, data)``: ``kind`` ``"paths"`` or
   ``"swarm"``, ``data`` a mapping with ``time``, ``vehicle``, ``x``, ``y``;
   the figure is saved atomically at ``path`` (:func:`~rubbersheet.io.files.save_figure`)
@@ -24,8 +24,10 @@ from __future__ import annotations
 
 import gc
 import pickle
+import queue
 import signal
 import sys
+import threading
 
 
 def _interrupt(signum, frame):
@@ -49,11 +51,18 @@ def main(stdin=None, stdout=None) -> int:
     except KeyboardInterrupt:
         return 130
     except Exception as exc:  # one line for the parent to report; never a traceback
-        stdout.write(f"error: {_one_line(exc)}\n")
-        stdout.flush()
+        _answer(stdout, f"error: {_one_line(exc)}")
         return 1
     finally:
         gc.freeze()  # no last collection of matplotlib's objects at exit (as rubbersheet.cli.main)
+
+
+def _answer(stdout, line: str) -> None:
+    try:
+        stdout.write(line + "\n")
+        stdout.flush()
+    except OSError:  # the parent is gone
+        pass
 
 
 def _one_line(exc: Exception) -> str:
@@ -64,24 +73,36 @@ def _one_line(exc: Exception) -> str:
     return " ".join(text.split())
 
 
+def _read(stdin, messages: queue.Queue) -> None:
+    """Put each message on the queue as it arrives; None at the end of the input."""
+    try:
+        while True:
+            messages.put(pickle.load(stdin))
+    except Exception:  # EOF, or a message cut short: the parent is gone or gave up
+        messages.put(None)
+
+
 def _serve(stdin, stdout) -> int:
     from ..io.files import save_figure
     from . import draw_paths, draw_swarm, paths_background
 
+    # a thread reads the input, so that the paths arrive while the sheet is drawn
+    messages: queue.Queue = queue.Queue()
+    threading.Thread(target=_read, args=(stdin, messages), name="figure-input", daemon=True).start()
     background = sheet = None
     while True:
-        try:
-            message = pickle.load(stdin)
-        except (EOFError, pickle.UnpicklingError):  # the parent is gone or gave up: write nothing
+        message = messages.get()
+        if message is None:  # the end of the input before a figure was asked for: write nothing
             return 0
         if message[0] == "sheet":
             _, radius, cap_radius, grid, z, dpi = message
             background = paths_background(radius, cap_radius, grid, z)
-            # lays out and renders the static part once while the parent is
-            # still integrating (text layouts are cached by resolution)
-            background.set_dpi(dpi)
-            background.canvas.draw()
             sheet = (radius, cap_radius)
+            if messages.empty():
+                # while the parent is still integrating: lay out and render the
+                # static part once (text layouts are cached by resolution)
+                background.set_dpi(dpi)
+                background.canvas.draw()
         elif message[0] == "draw":
             _, kind, path, title, dpi, data = message
             if sheet is None:
@@ -95,8 +116,7 @@ def _serve(stdin, stdout) -> int:
                     plt.close(background)
                 figure = draw_swarm(*sheet, data, title)
             save_figure(figure, path, dpi=dpi)
-            stdout.write(f"ok {path}\n")
-            stdout.flush()
+            _answer(stdout, f"ok {path}")
             return 0
         else:
             raise ValueError(f"unknown message {message[0]!r}")
