@@ -23,8 +23,11 @@ import rubbersheet
 
 # the worker runs this tree's rubbersheet, whatever the parent's sys.path came from
 ROOT = str(Path(rubbersheet.__file__).resolve().parent.parent)
+# After main() the worker ends at once (os._exit): it has answered and
+# flushed, and the interpreter's finalization would wait on the stdin that
+# its reader thread may still hold (a fatal error at shutdown).
 BOOT = f"""\
-import sys
+import os, sys
 if {ROOT!r} not in sys.path:
     sys.path.insert(0, {ROOT!r})
 try:
@@ -34,7 +37,10 @@ except KeyboardInterrupt:
 except BaseException as exc:
     print("error: cannot start the figure worker: " + " ".join(str(exc).split()), flush=True)
     sys.exit(1)
-sys.exit(main())
+code = main()
+sys.stdout.flush()
+sys.stderr.flush()
+os._exit(code)
 """
 STOP_TIMEOUT = 10.0  # s: an interrupted worker's clean-up
 

@@ -55,6 +55,7 @@ def main(stdin=None, stdout=None) -> int:
         return 1
     finally:
         gc.freeze()  # no last collection of matplotlib's objects at exit (as rubbersheet.cli.main)
+        # (cli.figures.BOOT then ends the process without finalizing it)
 
 
 def _answer(stdout, line: str) -> None:
