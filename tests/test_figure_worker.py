@@ -25,28 +25,18 @@ from rubbersheet.io.trajectory import read_netcdf
 
 SRC = str(Path(rubbersheet.__file__).resolve().parent.parent)
 PNG = b"\x89PNG\r\n\x1a\n"
-SCENARIO = """
-[membrane]
-preset = "paper-D13.9"
+from test_cli import GOOD as SCENARIO  # noqa: E402  (two cars, 5 s; one scenario text for the CLI tests)
 
-[[vehicle]]
-name = "a"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
 
-[[vehicle]]
-name = "b"
-preset = "paper-light"
-speed = 0.2
-r0 = 0.9
-phi0 = 180.0
-heading0 = 80.0
-
-[run]
-duration = 5.0
-"""
+def assert_group_gone(process):
+    """Every process of the command's group (the figure worker included) has ended."""
+    for _ in range(100):
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    pytest.fail("a process of the command's group is still running")
 
 
 def env(extra_path=()):
@@ -254,14 +244,7 @@ def test_ctrl_c_leaves_no_partial_file_and_no_worker(tmp_path, delay):
     time.sleep(delay)
     os.killpg(process.pid, signal.SIGINT)
     process.communicate(timeout=120)
-    for _ in range(100):  # the worker, in the same group, is gone too
-        try:
-            os.killpg(process.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail("a process of the command's group is still running")
+    assert_group_gone(process)  # the worker, in the same group, is gone too
     out = tmp_path / "out"
     names = sorted(p.name for p in out.iterdir()) if out.exists() else []
     assert set(names) <= {"demo.nc", "demo.png"}, names
@@ -280,12 +263,5 @@ def test_a_command_that_draws_nothing_leaves_no_worker(tmp_path, args, code):
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == code, stderr.decode()
     assert b"Traceback" not in stderr
-    for _ in range(100):
-        try:
-            os.killpg(process.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail("a process of the command's group is still running")
+    assert_group_gone(process)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
