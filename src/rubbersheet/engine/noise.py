@@ -374,7 +374,7 @@ def _assembled(parts, times, n, trials, first_trial, table) -> Ensemble:
             states[:, col], observed[:, col] = block[:, j], obs[:, j]
             outcome[col], t_end[col], n_steps[col], bias[col] = outs[j], trial.t_final, trial.n_steps, trial.bias[j]
             final[col] = trial.y_final[3 * j:3 * j + 3]
-            apsides[col] = _apsides(idx, dirs, tev, sev, j, m)
+            apsides[col] = _apsides(idx, dirs, tev, sev, j)
     run = Run(times, states, observed, outcome, t_end, final, apsides, n_steps, coupling="per-vehicle")
     return Ensemble(run, np.repeat(np.arange(first_trial, first_trial + trials), n), np.tile(np.arange(n), trials),
                     bias)

@@ -443,11 +443,11 @@ def _coupled_segments(system, observe, y0, duration, shared, table, times, rtol,
     outcome = _outcome_of(ev_index, terminal_index, n, touching) if not (
         cohere and terminal_index == contact_index) else ["running"] * n
     return Run(times, states, observed, outcome, np.full(n, t_final), y_final.reshape(n, 3),
-               [_apsides(ev_index, ev_dir, ev_time, ev_state, i, n) for i in range(n)],
+               [_apsides(ev_index, ev_dir, ev_time, ev_state, i) for i in range(n)],
                np.full(n, n_steps), contacts, np.asarray(groups).copy(), method, closing)
 
 
-def _apsides(ev_index, ev_dir, ev_time, ev_state, vehicle, n):
+def _apsides(ev_index, ev_dir, ev_time, ev_state, vehicle):
     """The apsis events of one vehicle of a system: rows (t, r, phi, kind, sense)."""
     hit = ev_index == EVENTS_PER_VEHICLE * vehicle + APSIS
     return _apsis_rows(ev_time[hit], ev_dir[hit], ev_state[hit][:, 3 * vehicle:3 * vehicle + 3])
@@ -472,6 +472,7 @@ def _batch_run(r, times, n, table, shared, observe):
     logged = np.arange(ev_index.shape[1]) < n_logged[:, None]
     last = (ev_index[np.arange(n), np.maximum(n_logged - 1, 0)] if ev_index.shape[1]
             else np.full(n, -1))
+    # _outcome_of for every run at once (one vehicle each: the event index is its kind)
     outcome = np.where(status != 1, "running", np.where(last == CAP, "cap", "frame")).tolist()
     hit = logged & (ev_index == APSIS)
     rows = _apsis_rows(ev_time[hit], ev_dir[hit], ev_state[hit])
