@@ -92,8 +92,8 @@ def membrane_rhs(t, y, shared, run, dydt):
     vehicle, with the small kernel :func:`lone_membrane_slope` (the same
     values as the pair sum; a call would cost the lone vehicle's right-hand
     side about 25 ns of its 35, docs/performance.md); coupled vehicles call
-    :func:`coupled_membrane_rhs` (inlined, the pair sum would multiply the
-    compile time)."""
+    :func:`coupled_membrane_rhs`, not inlined (inlining the pair sum too made
+    the first compilation of a batch entry point 3-6 times longer)."""
     if y.shape[0] == 3:
         rates(lone_membrane_slope, t, y, shared, run, dydt)
     else:
