@@ -35,16 +35,19 @@ import numba as nb
 from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import overload
 
-from ..physics.speed import READS_TILT, builtin_speed
-from . import dop853, dopri
-from .dynamics import _speed_params, rates_at_speed, system_events
+from ..physics import greens
+from ..physics.speed import BUILTIN_LAWS, READS_TILT, builtin_speed, constant_speed
+from . import dop853, dopri, lanes
+from .dynamics import _speed_params, heading_rates, lane_system_events, rates_at_speed, system_events
 from .fields import grid_height, grid_slope, lone_membrane_slope, membrane_height, membrane_slope
-from .layout import NP
+from .layout import BIAS, MASS, NP, RADIUS, TURNING
+from .sincos import REDUCTION_LIMIT, reduced_sincos
 
 FIELD_SLOPES = (membrane_slope, grid_slope)
 """The slope kernels of the built-in fields (those with entry points here)."""
 
 SPEED_KIND = 4  # index of the speed law's kind in shared
+CONSTANT_KIND = BUILTIN_LAWS.index((constant_speed, False))
 
 # membrane_rhs inlines the speed-law dispatch twice (lone and coupled branch);
 # numba's internal check then names a renamed variable, harmlessly
@@ -98,6 +101,47 @@ def membrane_rhs(t, y, shared, run, dydt):
         rates(lone_membrane_slope, t, y, shared, run, dydt)
     else:
         coupled_membrane_rhs(t, y, shared, run, dydt)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def membrane_lane_rhs(t, y, shared, params, columns, dydt, scratch):
+    """:func:`membrane_rhs` of lone vehicles, one per lane (engine.lanes): the
+    same arithmetic, in three loops over the lanes. The slopes and the rates
+    vectorise (on a disc, :func:`rubbersheet.physics.greens.disc_slope`; the
+    heading's sine and cosine without a call, engine.sincos); the speed law,
+    which may call atan, runs lane by lane between them."""
+    sheet, kind = shared[0], shared[SPEED_KIND]
+    nl = y.shape[1]
+    if int(sheet[greens.N_TERMS]) == 0:
+        inv_radius, inv_two_lam = sheet[greens.INV_RADIUS], sheet[greens.INV_TWO_LAM]
+        c_log, weight, dent = sheet[greens.C_LOG], sheet[greens.SELF_WEIGHT], sheet[greens.DENT_PER_MASS]
+        for l in range(nl):
+            scratch[0, l], scratch[1, l] = greens.disc_slope(y[0, l], y[1, l], columns[MASS, l], inv_radius,
+                                                             inv_two_lam, c_log, weight, dent)
+    else:
+        for l in range(nl):
+            scratch[0, l], scratch[1, l] = greens.lone_slope(y[0, l], y[1, l], columns[MASS, l],
+                                                             columns[RADIUS, l], sheet)
+    if kind == CONSTANT_KIND:  # a law of the heading's tilt calls atan: lane by lane
+        for l in range(nl):
+            scratch[2, l] = builtin_speed(CONSTANT_KIND, t[l], 0.0, _speed_params(params, NP * l))
+    else:
+        reads_tilt = READS_TILT[kind]
+        for l in range(nl):
+            tilt = math.atan(math.hypot(scratch[0, l], scratch[1, l])) if reads_tilt else 0.0
+            scratch[2, l] = builtin_speed(kind, t[l], tilt, _speed_params(params, NP * l))
+    for l in range(nl):
+        s, c = reduced_sincos(y[2, l])
+        dydt[0, l], dydt[1, l], dydt[2, l] = heading_rates(scratch[2, l], scratch[0, l], scratch[1, l], s, c,
+                                                           columns[TURNING, l], columns[BIAS, l])
+    beyond = False
+    for l in range(nl):
+        beyond |= abs(y[2, l]) > REDUCTION_LIMIT
+    for l in range(nl if beyond else 0):
+        if abs(y[2, l]) > REDUCTION_LIMIT:  # beyond the branch-free reduction: as sincos does
+            s, c = math.sin(y[2, l]), math.cos(y[2, l])
+            dydt[0, l], dydt[1, l], dydt[2, l] = heading_rates(scratch[2, l], scratch[0, l], scratch[1, l], s,
+                                                               c, columns[TURNING, l], columns[BIAS, l])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -178,12 +222,33 @@ def dopri_grid_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, ter
                             sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
 
 
+@nb.njit(cache=True, error_model="numpy")
+def dop853_membrane_lanes(lo, hi, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
+                          event_tol, first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st):
+    """:func:`rubbersheet.engine.lanes.integrate_lanes` of :func:`membrane_rhs`
+    (runs lo..hi-1 of a batch of lone vehicles)."""
+    lanes.integrate_lanes(membrane_rhs, membrane_lane_rhs, system_events, lane_system_events, lo, hi, y0s,
+                          t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                          first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st)
+
+
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def dop853_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
                           event_tol, first_step):
-    """:func:`rubbersheet.engine.dop853.integrate_batch` of :func:`membrane_rhs`."""
-    return dopri.batch_loop(dop853.integrate, membrane_rhs, system_events, y0s, t0, t_end, shared, runs,
-                            sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
+    """:func:`rubbersheet.engine.dop853.integrate_batch` of :func:`membrane_rhs`
+    for lone vehicles (3 state components a run), with the same results: the
+    batch in shares of runs, each integrated ``lanes.LANES`` runs in lock-step
+    (:func:`dop853_membrane_lanes`)."""
+    if y0s.shape[1] != 3:
+        raise ValueError("dop853_membrane_batch integrates lone vehicles: 3 state components a run")
+    M = y0s.shape[0]
+    samples, scal_i, t_final, y_final, ix, dr, tm, st = dopri._batch_out(M, sample_times.size, 3)
+    chunks = lanes.n_chunks(M)
+    for c in nb.prange(chunks):
+        dop853_membrane_lanes(c * M // chunks, (c + 1) * M // chunks, y0s, t0, t_end, shared, runs,
+                              sample_times, rtol, atol, terminal, max_steps, event_tol, first_step, samples,
+                              scal_i, t_final, y_final, ix, dr, tm, st)
+    return dopri._batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)

@@ -340,6 +340,44 @@ def _interp(rc, theta, out):
 _accept_step = make_accept_step(_dense, _interp)
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def before_trial(t, h, t_end, d, n_trials, max_steps):
+    """(status, h, last) before a trial step from t: status -1 (max_steps
+    trials made) or -2 (h too small or not finite) to stop, else 0, with h cut
+    to end at t_end (``last``) where t + 1.01 h would pass it."""
+    if n_trials >= max_steps:
+        return -1, h, False
+    if 0.1 * abs(h) <= abs(t) * EPS or not math.isfinite(h):
+        return -2, h, False
+    if (t + 1.01 * h - t_end) * d > 0.0:
+        return 0, t_end - t, True
+    return 0, h, False
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def after_trial(err, h, facold):
+    """(accepted, h, h_new) after a trial of size h with error norm err: a
+    rejected trial gives the h of the next one (a non-finite one the smallest
+    factor), an accepted one the proposed next step h_new (before
+    :func:`next_step`'s limits); facold is the last accepted step's norm."""
+    if not math.isfinite(err):  # non-finite trial state: shrink hard
+        return False, h * FAC_MIN, h
+    fac11 = err ** EXPO1
+    if err > 1.0:
+        return False, h / min(1.0 / FAC_MIN, fac11 / SAFE), h
+    fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac11 / facold ** BETA / SAFE))
+    return True, h, h / fac
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def next_step(h, h_new, reject, d, hmax):
+    """The step after an accepted one: h_new, no larger than h right after a
+    rejection, and at most hmax (d = +-1: the direction)."""
+    if reject:
+        h_new = d * min(abs(h_new), abs(h))
+    return d * min(abs(h_new), hmax)
+
+
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
 def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal,
               max_steps, event_tol, first_step):
@@ -399,16 +437,9 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
             facold = 1e-4
             reject = False
             while True:
-                if n_steps + n_rej >= max_steps:
-                    status = -1
+                status, h, last = before_trial(t, h, t_end, d, n_steps + n_rej, max_steps)
+                if status != 0:
                     break
-                if 0.1 * abs(h) <= abs(t) * EPS or not math.isfinite(h):
-                    status = -2
-                    break
-                last = False
-                if (t + 1.01 * h - t_end) * d > 0.0:
-                    h = t_end - t
-                    last = True
                 _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
                 nfev += N_STAGES - 1
                 err = _error_norm(y, ynew, k, h, atol_v, rtol_v)
@@ -418,18 +449,10 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
                     for i in range(n):
                         if not math.isfinite(k[N_STAGES, i]):
                             err = np.inf
-                if not math.isfinite(err):  # non-finite trial state: shrink hard
+                accepted, h, hnew = after_trial(err, h, facold)
+                if not accepted:
                     n_rej += 1
                     reject = True
-                    h *= FAC_MIN
-                    continue
-                fac11 = err ** EXPO1
-                fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac11 / facold ** BETA / SAFE))
-                hnew = h / fac
-                if err > 1.0:
-                    n_rej += 1
-                    reject = True
-                    h = h / min(1.0 / FAC_MIN, fac11 / SAFE)
                     continue
 
                 # Accepted step: events, samples, then advance (dopri's code).
@@ -447,10 +470,8 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
                 if last:
                     status = 0
                     break
-                if reject:
-                    hnew = d * min(abs(hnew), abs(h))
+                h = next_step(h, hnew, reject, d, hmax)
                 reject = False
-                h = d * min(abs(hnew), hmax)
     ev_index, ev_dir, ev_time, ev_state = _resize(ev_index, ev_dir, ev_time, ev_state, n_logged,
                                                   n_logged)
     return (samples, isamp, status, t, y, ev_index, ev_dir, ev_time, ev_state, n_logged, n_steps,

@@ -28,6 +28,7 @@ import numpy as np
 from ..physics.vehicle import GRAVITY
 from .contact import min_gap, rigid_groups
 from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, NP, RADIUS, SPEED, TURNING
+from .sincos import sincos
 
 
 @nb.njit(cache=True, inline="always")
@@ -63,10 +64,16 @@ def rates_at_speed(i, v, zx, zy, y, run, dydt):
     """:func:`vehicle_rates` for the speed law's value v (m/s; the law's
     kernel has applied the motor limits, physics.speed)."""
     b = NP * i
-    c, s = math.cos(y[3 * i + 2]), math.sin(y[3 * i + 2])
-    dydt[3 * i] = v * c
-    dydt[3 * i + 1] = v * s
-    dydt[3 * i + 2] = run[b + TURNING] * GRAVITY / v * ((zx * s - zy * c) + run[b + BIAS] * (zx * c + zy * s))
+    s, c = sincos(y[3 * i + 2])
+    dydt[3 * i], dydt[3 * i + 1], dydt[3 * i + 2] = heading_rates(v, zx, zy, s, c, run[b + TURNING],
+                                                                 run[b + BIAS])
+
+
+@nb.njit(inline="always")
+def heading_rates(v, zx, zy, s, c, turning, bias):
+    """(dx/dt, dy/dt, dpsi/dt) at speed v (m/s) with heading sine s and cosine c
+    on the slope (zx, zy): eqs. eomGen1/2 with the S1 imbalance ``bias``."""
+    return v * c, v * s, turning * GRAVITY / v * ((zx * s - zy * c) + bias * (zx * c + zy * s))
 
 
 def make_rhs(slope_kernel, speed_kernel):
@@ -191,12 +198,32 @@ def system_events(t, y, shared, run, out):
     apsides = bounds[BOUND_APSIDES] > 0.0
     n = y.shape[0] // 3
     for i in range(n):
-        x0, y0, psi = y[3 * i], y[3 * i + 1], y[3 * i + 2]
-        r = math.hypot(x0, y0)
-        a = run[NP * i + RADIUS]
         e = EVENTS_PER_VEHICLE * i
-        out[e + CAP] = r - (cap + a) if cap > 0.0 else 1.0
-        out[e + FRAME] = (frame - a) - r if frame < math.inf else 1.0
-        out[e + APSIS] = x0 * math.cos(psi) + y0 * math.sin(psi) if apsides else 1.0
+        out[e + CAP], out[e + FRAME], out[e + APSIS] = vehicle_events(
+            y[3 * i], y[3 * i + 1], y[3 * i + 2], run[NP * i + RADIUS], frame, cap, apsides)
     if out.shape[0] > EVENTS_PER_VEHICLE * n:
         out[EVENTS_PER_VEHICLE * n] = min_gap(y, run, shared[2])
+
+
+@nb.njit(inline="always")
+def vehicle_events(x, y, psi, radius, frame, cap, apsides):
+    """A vehicle's (CAP, FRAME, APSIS) event values (:func:`system_events`)."""
+    r = math.sqrt(x * x + y * y)
+    g_cap = r - (cap + radius) if cap > 0.0 else 1.0
+    g_frame = (frame - radius) - r if frame < math.inf else 1.0
+    if not apsides:
+        return g_cap, g_frame, 1.0
+    s, c = sincos(psi)
+    return g_cap, g_frame, x * c + y * s
+
+
+@nb.njit(inline="always")
+def lane_system_events(y, shared, columns, out):
+    """:func:`system_events` of lone vehicles, one per lane (engine.lanes):
+    y (3, nl), ``columns`` the lanes' parameters (NP, nl), out (3, nl)."""
+    bounds = shared[1]
+    frame, cap = bounds[BOUND_FRAME], bounds[BOUND_CAP]
+    apsides = bounds[BOUND_APSIDES] > 0.0
+    for l in range(y.shape[1]):
+        out[CAP, l], out[FRAME, l], out[APSIS, l] = vehicle_events(y[0, l], y[1, l], y[2, l], columns[RADIUS, l],
+                                                                   frame, cap, apsides)

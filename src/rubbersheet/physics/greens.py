@@ -154,6 +154,21 @@ def _dlog_p_real(t, q, n):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
+def disc_slope(x, y, mass, inv_radius, inv_two_lam, c_log, self_weight, dent_per_mass):
+    """:func:`lone_slope` on a disc (no image factors, ``N_TERMS = 0``), the
+    sheet's entries passed as numbers: arithmetic and one select only, so a
+    loop of it over several runs vectorises (engine.lanes)."""
+    r = math.sqrt(x * x + y * y)
+    inv_r = 1.0 / r
+    rho = r * inv_radius
+    dh = -2.0 * rho * (-1.0 / (1.0 - rho * rho))  # _dlog_p_real with no factors
+    dzdr = r * inv_two_lam + c_log * inv_r
+    dzdr += self_weight * mass * dent_per_mass * dh * inv_radius
+    at_centre = r == 0.0
+    return (0.0 if at_centre else dzdr * x * inv_r), (0.0 if at_centre else dzdr * y * inv_r)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def lone_slope(x, y, mass, radius, sheet):
     """Slope (dimensionless) that drives a vehicle alone at (x, y): the gradient
     of :func:`lone_height` without the height, for right-hand sides.
@@ -163,12 +178,15 @@ def lone_slope(x, y, mass, radius, sheet):
     profile (weight 1, paper eq. analSlnMem); docs/membrane.md.
     Multiplies by the sheet's stored reciprocals (``INV_RADIUS``, ...): the
     hot path of every right-hand side on the membrane."""
+    n = int(sheet[N_TERMS])
+    if n == 0:
+        return disc_slope(x, y, mass, sheet[INV_RADIUS], sheet[INV_TWO_LAM], sheet[C_LOG],
+                          sheet[SELF_WEIGHT], sheet[DENT_PER_MASS])
     r = math.sqrt(x * x + y * y)
     if r == 0.0:
         return 0.0, 0.0
     inv_r = 1.0 / r
     rho = r * sheet[INV_RADIUS]
-    n = int(sheet[N_TERMS])
     dh = -2.0 * rho * _dlog_p_real(rho * rho, sheet[Q], n)
     if n > 0:
         dh -= 2.0 * math.log(rho) * inv_r * sheet[RADIUS] * sheet[INV_LOG_Q]
