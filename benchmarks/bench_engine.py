@@ -1,12 +1,14 @@
 """1000 independent 120 s runs of the heavy car on the flat disc (``paper-flat``).
 
 Compares the compiled batch engine (the default integrator, ``"auto"``: DOP853
-at rtol 1e-9) with a naive SciPy implementation of the same model, the way a
-researcher would write it: eqs. eomGen1/2 as a pure-Python right-hand side
-integrated by ``solve_ivp`` (RK45, the same tolerances and terminal events),
-run in the same process on a subset. Checks the engine's end points against a
+at rtol 1e-9, which for lone vehicles on the membrane integrates
+``engine.lanes.LANES`` runs in lock-step) with a naive SciPy implementation
+of the same model, the way a researcher would write it: eqs. eomGen1/2 as a
+pure-Python right-hand side integrated by ``solve_ivp`` (RK45, the same
+tolerances and terminal events), run in the same process on a subset. Checks the engine's end points against a
 tight reference (the engine at rtol 1e-13) and against SciPy, and prints the
-cost of one right-hand-side evaluation. Both integrators are timed.
+cost of one right-hand-side evaluation, alone and a lane in lock-step. Both
+integrators are timed.
 
 Run: python benchmarks/bench_engine.py [n_runs [n_scipy]]
 The last line is the ratio SciPy / engine (time per run, measured in this run).
@@ -24,6 +26,7 @@ from scipy.integrate import solve_ivp
 from rubbersheet import Membrane
 from rubbersheet.engine import builtin
 from rubbersheet.engine.fields import MembraneField
+from rubbersheet.engine.lanes import LANES
 from rubbersheet.engine.simulate import initial_state, pack_vehicles, simulate
 from rubbersheet.physics.vehicle import GRAVITY, Vehicle
 
@@ -74,6 +77,18 @@ def rhs_loop(y, shared, run, n):
     return acc
 
 
+@nb.njit
+def lane_rhs_loop(t, y, shared, params, columns, n):
+    dydt = np.empty_like(y)
+    scratch = np.empty_like(y)
+    acc = 0.0
+    for k in range(n):
+        y[2, 0] += 1e-9
+        builtin.membrane_lane_rhs(t, y, shared, params, columns, dydt, scratch)
+        acc += dydt[2, 1]
+    return acc
+
+
 def batch(field, y0s, integrator, rtol=RTOL, atol=ATOL):
     """The batch, and its time per run (s)."""
     t = time.perf_counter()
@@ -107,6 +122,14 @@ def main(n_runs=1000, n_scipy=10):
     rhs_loop(y, shared, table, n_eval)
     rhs_ns = (time.perf_counter() - t) / n_eval * 1e9
 
+    lanes_y = np.ascontiguousarray(y0s[:LANES].T)
+    lanes_table = pack_vehicles([CAR] * LANES, [(V,)] * LANES)
+    lane_args = (np.zeros(LANES), lanes_y, shared, lanes_table.ravel().copy(), np.ascontiguousarray(lanes_table.T))
+    lane_rhs_loop(*lane_args, 10)
+    t = time.perf_counter()
+    lane_rhs_loop(*lane_args, n_eval // LANES)
+    lane_rhs_ns = (time.perf_counter() - t) / n_eval * 1e9
+
     outcomes = {k: run.outcome.count(k) for k in set(run.outcome)}
     print(f"runs: {n_runs} x {DURATION:.0f} s, heavy car on paper-flat, rtol {RTOL:g}, atol {ATOL:g}; "
           f"outcomes {outcomes}; load average {os.getloadavg()[0]:.2f}")
@@ -117,7 +140,8 @@ def main(n_runs=1000, n_scipy=10):
           f"end points within {end_error5:.2e} m; {scipy_time / engine5:.0f}x SciPy")
     print(f"naive SciPy solve_ivp RK45 (pure-Python rhs): {scipy_time * 1e3:.1f} ms per run ({n_scipy} runs); "
           f"engine vs SciPy end points: max {scipy_gap:.2e} m")
-    print(f"one rhs evaluation (lone car on the disc, constant speed): {rhs_ns:.1f} ns")
+    print(f"one rhs evaluation (lone car on the disc, constant speed): {rhs_ns:.1f} ns alone, "
+          f"{lane_rhs_ns:.1f} ns a lane in lock-step ({LANES} lanes)")
     print(f"speed-up over naive SciPy, default integrator: {scipy_time / engine:.0f}x")
 
 

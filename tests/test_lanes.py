@@ -105,3 +105,24 @@ def test_lone_vehicles_only():
     with pytest.raises(ValueError, match="lone vehicles"):
         builtin.dop853_membrane_batch(np.zeros((1, 6)), 0.0, 1.0, shared, np.zeros((1, 2 * table.shape[1])),
                                       np.zeros(0), 1e-9, 1e-12, terminal_flags(2, True, ()), 100, 1e-12, 0.0)
+
+
+def test_parameter_table_of_repeated_and_mixed_vehicles_and_laws():
+    """pack_vehicles and common_speed_kernel build one row per distinct pair
+    and repeat it: the table is the row-by-row one, in order."""
+    from rubbersheet.engine.simulate import common_speed_kernel
+    from rubbersheet.engine.layout import BIAS, MASS, NP, RADIUS, SPEED, TURNING
+    tilt, still = speed.tilt_controller(0.2, 1.5, 0.1), speed.constant(0.3)
+    vehicles = [HEAVY, LIGHT, HEAVY, dataclasses.replace(HEAVY, epsilon=0.02), LIGHT]
+    laws = [tilt, still, still, tilt, speed.constant(0.3)]
+    kernel, params = common_speed_kernel(laws)
+    assert kernel is speed.tilt_controlled_speed
+    table = pack_vehicles(vehicles, params)
+    for row, vehicle, law in zip(table, vehicles, laws):
+        want = law.packed.copy()
+        if law.kernel is speed.constant_speed:
+            want[1], want[2] = 0.0, 1.0  # gain 0
+        assert list(row[[MASS, RADIUS, TURNING, BIAS]]) == [vehicle.mass, vehicle.radius, vehicle.turning,
+                                                             vehicle.bias]
+        assert np.array_equal(row[SPEED:NP], want)
+    assert pack_vehicles([], []).shape == (0, NP)

@@ -28,7 +28,7 @@ import numpy as np
 from ..physics.vehicle import GRAVITY
 from .contact import min_gap, rigid_groups
 from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, NP, RADIUS, SPEED, TURNING
-from .sincos import sincos
+from .sincos import REDUCTION_LIMIT, reduced_sincos, sincos
 
 
 @nb.njit(cache=True, inline="always")
@@ -181,7 +181,7 @@ def make_group_observer(heights_kernel, speed_kernel):
 BOUND_FRAME, BOUND_CAP, BOUND_APSIDES = 0, 1, 2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def system_events(t, y, shared, run, out):
     """Event functions for any number of vehicles.
 
@@ -199,31 +199,38 @@ def system_events(t, y, shared, run, out):
     n = y.shape[0] // 3
     for i in range(n):
         e = EVENTS_PER_VEHICLE * i
+        sin_psi, cos_psi = sincos(y[3 * i + 2]) if apsides else (0.0, 1.0)
         out[e + CAP], out[e + FRAME], out[e + APSIS] = vehicle_events(
-            y[3 * i], y[3 * i + 1], y[3 * i + 2], run[NP * i + RADIUS], frame, cap, apsides)
+            y[3 * i], y[3 * i + 1], sin_psi, cos_psi, run[NP * i + RADIUS], frame, cap, apsides)
     if out.shape[0] > EVENTS_PER_VEHICLE * n:
         out[EVENTS_PER_VEHICLE * n] = min_gap(y, run, shared[2])
 
 
 @nb.njit(inline="always")
-def vehicle_events(x, y, psi, radius, frame, cap, apsides):
-    """A vehicle's (CAP, FRAME, APSIS) event values (:func:`system_events`)."""
+def vehicle_events(x, y, sin_psi, cos_psi, radius, frame, cap, apsides):
+    """A vehicle's (CAP, FRAME, APSIS) event values (:func:`system_events`)
+    from its position and the sine and cosine of its heading."""
     r = math.sqrt(x * x + y * y)
     g_cap = r - (cap + radius) if cap > 0.0 else 1.0
     g_frame = (frame - radius) - r if frame < math.inf else 1.0
-    if not apsides:
-        return g_cap, g_frame, 1.0
-    s, c = sincos(psi)
-    return g_cap, g_frame, x * c + y * s
+    return g_cap, g_frame, (x * cos_psi + y * sin_psi if apsides else 1.0)
 
 
 @nb.njit(inline="always")
 def lane_system_events(y, shared, columns, out):
     """:func:`system_events` of lone vehicles, one per lane (engine.lanes):
-    y (3, nl), ``columns`` the lanes' parameters (NP, nl), out (3, nl)."""
+    y (3, nl), ``columns`` the lanes' parameters (NP, nl), out (3, nl). The
+    heading's sine and cosine go through out's first two rows first, so that
+    both loops vectorise."""
     bounds = shared[1]
     frame, cap = bounds[BOUND_FRAME], bounds[BOUND_CAP]
     apsides = bounds[BOUND_APSIDES] > 0.0
-    for l in range(y.shape[1]):
-        out[CAP, l], out[FRAME, l], out[APSIS, l] = vehicle_events(y[0, l], y[1, l], y[2, l], columns[RADIUS, l],
-                                                                   frame, cap, apsides)
+    nl = y.shape[1]
+    for l in range(nl if apsides else 0):
+        out[0, l], out[1, l] = reduced_sincos(y[2, l])
+    for l in range(nl if apsides else 0):
+        if abs(y[2, l]) > REDUCTION_LIMIT:  # as sincos does
+            out[0, l], out[1, l] = math.sin(y[2, l]), math.cos(y[2, l])
+    for l in range(nl):
+        out[CAP, l], out[FRAME, l], out[APSIS, l] = vehicle_events(
+            y[0, l], y[1, l], out[0, l], out[1, l], columns[RADIUS, l], frame, cap, apsides)

@@ -115,11 +115,16 @@ def common_speed_kernel(laws: Sequence[SpeedLaw]):
     """One compiled speed law for all vehicles of a system, with per-vehicle
     parameters. Constant speeds join the tilt controller as gain 0."""
     kernels = {law.kernel for law in laws}
+    packed = {}  # per distinct law object: a batch often repeats one law
+    for law in laws:
+        if id(law) not in packed:
+            packed[id(law)] = law.packed
     if len(kernels) == 1:
-        return kernels.pop(), [law.packed for law in laws]
+        return kernels.pop(), [packed[id(law)] for law in laws]
     if kernels == {constant_speed, tilt_controlled_speed}:
-        return tilt_controlled_speed, [law.packed if law.kernel is tilt_controlled_speed
-                                       else _as_tilt(law.packed) for law in laws]
+        as_tilt = {key: p if law.kernel is tilt_controlled_speed else _as_tilt(p)
+                   for law in laws for key, p in [(id(law), packed[id(law)])]}
+        return tilt_controlled_speed, [as_tilt[id(law)] for law in laws]
     raise ValueError("speed laws: vehicles of one coupled system must share one speed-law kernel "
                      "(built-in constant and tilt laws mix freely)")
 
@@ -135,12 +140,19 @@ def pack_vehicles(vehicles: Sequence[Vehicle], params: Sequence[tuple]) -> np.nd
     """Per-vehicle parameter table (N, NP), layout in engine.layout; ``params``
     per vehicle: a law's ``packed`` array, or its parameters alone (then the
     default motor limits, physics.speed.pack)."""
-    table = np.zeros((len(vehicles), NP))
-    for row, vehicle, p in zip(table, vehicles, params):
-        row[MASS], row[RADIUS] = vehicle.mass, vehicle.radius
-        row[TURNING], row[BIAS] = vehicle.turning, vehicle.bias
-        row[SPEED:NP] = p if len(p) == SPEED_PARAMS else pack_speed(p)
-    return table
+    rows, which = {}, []  # one row per distinct (vehicle, parameters) pair: batches repeat them
+    for vehicle, p in zip(vehicles, params):
+        key = (id(vehicle), id(p))
+        if key not in rows:
+            row = np.zeros(NP)
+            row[MASS], row[RADIUS] = vehicle.mass, vehicle.radius
+            row[TURNING], row[BIAS] = vehicle.turning, vehicle.bias
+            row[SPEED:NP] = p if len(p) == SPEED_PARAMS else pack_speed(p)
+            rows[key] = len(rows), row
+        which.append(rows[key][0])
+    if not rows:
+        return np.zeros((0, NP))
+    return np.array([row for _, row in rows.values()])[which]
 
 
 def terminal_flags(n_vehicles: int, coupled: bool, stop_on: Sequence[str]) -> np.ndarray:
@@ -476,7 +488,8 @@ def _batch_run(r, times, n, table, shared, observe):
     outcome = np.where(status != 1, "running", np.where(last == CAP, "cap", "frame")).tolist()
     hit = logged & (ev_index == APSIS)
     rows = _apsis_rows(ev_time[hit], ev_dir[hit], ev_state[hit])
-    apsides = np.split(rows, np.cumsum(hit.sum(axis=1))[:-1])
+    ends = np.cumsum(hit.sum(axis=1)).tolist()
+    apsides = [rows[a:b] for a, b in zip([0] + ends[:-1], ends)]  # (np.split: 6x slower)
     observed = np.full((len(times), n, 3), np.nan)
     if len(times):
         for i in range(n):
