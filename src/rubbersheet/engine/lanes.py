@@ -45,7 +45,7 @@ from .dop853 import (A, B, C, E3, E5, N_STAGES, N_STAGES_EXTENDED, _accept_step,
 from .dopri import _as_vector, _hinit, _resize
 from .layout import NP
 
-LANES = 16  # runs in lock-step: two AVX2 vectors (8 against 16: docs/performance.md)
+LANES = 16  # runs in lock-step: four AVX2 vectors of doubles (against 8 and 32: docs/performance.md)
 CHUNK_RUNS = 128  # runs in a share of a batch: the lanes idle for about half a run at its end (3 %)
 MIN_CHUNKS = 8  # shares of a smaller batch, for the threads
 
