@@ -17,16 +17,9 @@ import numpy as np
 from scipy.integrate import DOP853, solve_ivp
 
 from rubbersheet.engine import dop853 as P
-from test_integrator import log_slope, lotka, riccati_exact  # (shared lotka: compiled once)
+from test_integrator import INF, log_slope, lotka, riccati, riccati_exact  # (the same right-hand sides)
 
 EMPTY = np.zeros(0)
-INF = np.array([np.inf])  # riccati without NaN cutoff
-
-
-@nb.njit
-def riccati(t, y, shared, run, dydt):
-    """y' = -t y^2: y = 1 / (t^2/2 + 1/y0) from t = 0; NaN from t = run[0] on."""
-    dydt[0] = -t * y[0] * y[0] if t < run[0] else np.nan
 
 
 @nb.njit

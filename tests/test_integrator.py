@@ -19,6 +19,7 @@ from rubbersheet.engine import dopri as D
 
 NONE = np.zeros(0, dtype=np.bool_)
 EMPTY = np.zeros(0)
+INF = np.array([np.inf])  # riccati without NaN cutoff
 
 
 @nb.njit
@@ -38,8 +39,9 @@ def osc_events(t, y, shared, run, out):
 
 @nb.njit
 def riccati(t, y, shared, run, dydt):
-    """y' = -t y^2: y = 1 / (t^2/2 + 1/y0) from t = 0."""
-    dydt[0] = -t * y[0] * y[0]
+    """y' = -t y^2: y = 1 / (t^2/2 + 1/y0) from t = 0; NaN from t = run[0] on
+    (one right-hand side for the smooth, the blow-up and the NaN tests)."""
+    dydt[0] = -t * y[0] * y[0] if t < run[0] else np.nan
 
 
 def riccati_exact(t, t0, y0):
@@ -52,11 +54,6 @@ def lotka(t, y, shared, run, dydt):
     a, b, c, d = shared[0]
     dydt[0] = a * y[0] - b * y[0] * y[1]
     dydt[1] = -c * y[1] + d * y[0] * y[1]
-
-
-@nb.njit
-def nan_after(t, y, shared, run, dydt):
-    dydt[0] = -y[0] if t < run[0] else np.nan
 
 
 # The integrator modules sharing the API (and the tests marked with this parameter).
@@ -121,7 +118,7 @@ def test_fixed_step_convergence_order_5():
     Ns = np.array([60, 85, 120, 170, 240])
     errs = []
     for N in Ns:
-        ys, _ = D.integrate_fixed(riccati, np.array([1.0]), 0.0, T / N, int(N), (), EMPTY, 0.5)
+        ys, _ = D.integrate_fixed(riccati, np.array([1.0]), 0.0, T / N, int(N), (), INF, 0.5)
         errs.append(abs(ys[-1, 0] - riccati_exact(T, 0.0, 1.0)))
     order = log_slope(T / Ns, errs)
     assert abs(order - 5.0) < 0.3, order
@@ -135,7 +132,7 @@ def test_dense_output_order_4():
     hs = 0.05 * 2.0 ** (-np.arange(5) / 2)
     e_mid, e_end = [], []
     for h in hs:
-        ys, yd = D.integrate_fixed(riccati, np.array([y0]), t0, h, 1, (), EMPTY, 0.5)
+        ys, yd = D.integrate_fixed(riccati, np.array([y0]), t0, h, 1, (), INF, 0.5)
         e_mid.append(abs(yd[0, 0] - riccati_exact(t0 + 0.5 * h, 0.0, 1.0)))
         e_end.append(abs(ys[1, 0] - riccati_exact(t0 + h, 0.0, 1.0)))
     dense_order = log_slope(hs, e_mid) - 1.0
@@ -299,16 +296,17 @@ def test_max_steps(M):
 
 def test_non_finite_rhs_stops_with_status_minus_2():
     ts = np.linspace(0.0, 1.0, 11)
-    sol = D.solve(nan_after, [1.0], (0.0, 1.0), run=[0.5], sample_times=ts)
+    sol = D.solve(riccati, [1.0], (0.0, 1.0), run=[0.5], sample_times=ts)  # NaN from t = 0.5
     assert sol.status == -2 and not sol.success
     assert 0.5 - 1e-6 < sol.t < 0.5
-    assert np.all(np.isfinite(sol.y)) and abs(sol.y[0] - math.exp(-sol.t)) < 1e-8
+    assert np.all(np.isfinite(sol.y)) and abs(sol.y[0] - riccati_exact(sol.t, 0.0, 1.0)) < 1e-8
     assert sol.n_filled == 5 and np.all(np.isfinite(sol.y_samples[:5]))
     assert np.all(np.isnan(sol.y_samples[5:]))  # not reached (n_filled says so)
 
 
 def test_finite_time_blowup_stops_with_status_minus_2():
-    r = D.integrate(riccati, D.no_events, np.array([-1.0]), 0.0, 2.0, (), EMPTY, EMPTY, 1e-8,
+    # the types of the solve call above: one compilation for both
+    r = D.integrate(riccati, D.no_events, np.array([-1.0]), 0.0, 2.0, (), INF, EMPTY, 1e-8,
                     1e-10, NONE, 100_000, 1e-12, 0.0)  # y = 1/(t^2/2 - 1): pole at sqrt 2
     assert r[2] == -2 and np.all(np.isfinite(r[4]))
     assert abs(r[3] - math.sqrt(2.0)) < 1e-6
