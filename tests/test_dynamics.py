@@ -76,18 +76,21 @@ def test_no_slope_means_a_straight_line():
 # -- independent SciPy implementation of eqs. eomGen1/2 with S9 heights -------
 
 def paper_heights(positions, masses, radius, membrane):
-    """paper eq. analSlnMem on the disc (written here independently)."""
+    """paper eq. analSlnMem on the disc (written here independently), for
+    positions (..., n, 2): the heights (..., n) of many configurations at once."""
     R, lam, sigma = membrane.radius, membrane.lam, membrane.areal_density
-    z = []
-    for i, ri in enumerate(positions):
-        value = math.pi / 2 * (ri @ ri - R**2) + masses[i] / sigma * math.log(radius * R / (R**2 - ri @ ri))
-        for j, rj in enumerate(positions):
-            if j != i:
-                image = (R / np.linalg.norm(rj)) ** 2 * rj
-                value += masses[j] / sigma * (math.log(np.linalg.norm(ri - rj) / np.linalg.norm(ri - image))
-                                              - math.log(np.linalg.norm(rj) / R))
-        z.append(value / (2 * math.pi * lam))
-    return np.array(z)
+    p, m = np.asarray(positions, float), np.asarray(masses, float)
+    r2 = np.sum(p * p, axis=-1)                                   # |r_i|^2
+    value = math.pi / 2 * (r2 - R**2) + m / sigma * np.log(radius * R / (R**2 - r2))
+    image = (R**2 / r2)[..., None] * p                            # (R / |r_j|)^2 r_j
+    d_car, d_image = p[..., :, None, :] - p[..., None, :, :], p[..., :, None, :] - image[..., None, :, :]
+    to_car = np.hypot(d_car[..., 0], d_car[..., 1])               # [i, j] = |r_i - r_j|
+    to_image = np.hypot(d_image[..., 0], d_image[..., 1])         # |r_i - image_j|
+    other = ~np.eye(p.shape[-2], dtype=bool)                      # j != i
+    with np.errstate(divide="ignore"):
+        pair = m / sigma * (np.log(to_car / to_image) - np.log(np.sqrt(r2) / R)[..., None, :])
+    value += np.sum(np.where(other, pair, 0.0), axis=-1)
+    return value / (2 * math.pi * lam)
 
 
 def paper_rhs(membrane, masses, radius, C):
@@ -95,21 +98,20 @@ def paper_rhs(membrane, masses, radius, C):
 
     def rhs(t, s):
         n = len(s) // 4
-        pos = s.reshape(n, 4)[:, :2]
-        out = np.empty_like(s)
+        state = s.reshape(n, 4)
+        # every car moved by +-h along x and y, the others in place: configurations [i, axis, sign]
+        moved = np.broadcast_to(state[:, :2], (n, 2, 2, n, 2)).copy()
         for i in range(n):
-            grad = []
             for axis in range(2):
-                plus, minus = pos.copy(), pos.copy()
-                plus[i, axis] += h
-                minus[i, axis] -= h
-                grad.append((paper_heights(plus, masses, radius, membrane)[i]
-                             - paper_heights(minus, masses, radius, membrane)[i]) / (2 * h))
-            dx, dy = -grad[0], -grad[1]
-            vx, vy = s[4 * i + 2], s[4 * i + 3]
-            cross = (dx * vy - dy * vx) / (vx**2 + vy**2)
-            out[4 * i:4 * i + 4] = vx, vy, C * GRAVITY * vy * cross, -C * GRAVITY * vx * cross
-        return out
+                moved[i, axis, 0, i, axis] += h
+                moved[i, axis, 1, i, axis] -= h
+        z = paper_heights(moved, masses, radius, membrane)         # (n, 2, 2, n)
+        car = np.arange(n)
+        grad = (z[car, :, 0, car] - z[car, :, 1, car]) / (2 * h)  # central differences of z_i, (n, 2)
+        dx, dy = -grad[:, 0], -grad[:, 1]
+        vx, vy = state[:, 2], state[:, 3]
+        cross = (dx * vy - dy * vx) / (vx**2 + vy**2)
+        return np.column_stack([vx, vy, C * GRAVITY * vy * cross, -C * GRAVITY * vx * cross]).ravel()
 
     return rhs
 
