@@ -254,7 +254,7 @@ def test_progress_does_not_change_a_batch():
 
 def test_both_integrators_agree_on_an_orbit():
     start = [initial_state(0.7, 0.0, math.radians(75))]
-    a = simulate(FIELD, [HEAVY], start, 60.0, sample_rate=1.0, rtol=1e-11, atol=1e-13)
+    a = simulate(FIELD, [HEAVY], start, 60.0, sample_rate=1.0, rtol=1e-11, atol=1e-13, integrator="dopri5")
     b = simulate(FIELD, [HEAVY], start, 60.0, sample_rate=1.0, rtol=1e-11, atol=1e-13, integrator="dop853")
     np.testing.assert_allclose(a.states[:, 0, :2], b.states[:, 0, :2], atol=1e-8)
     assert len(a.apsides[0]) == len(b.apsides[0])
