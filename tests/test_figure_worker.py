@@ -43,9 +43,20 @@ def env(extra_path=()):
     return {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, extra_path), SRC])}
 
 
-def command(args, cwd, extra_path=(), **kw):
-    return subprocess.run([sys.executable, "-m", "rubbersheet", *args], cwd=cwd, env=env(extra_path),
+def command(args, cwd, extra_path=(), flags=(), **kw):
+    return subprocess.run([sys.executable, *flags, "-m", "rubbersheet", *args], cwd=cwd, env=env(extra_path),
                           capture_output=True, text=True, **kw)
+
+
+SLOW_IMPORTS = ("xarray", "pandas", "dask", "distributed", "matplotlib")
+
+
+def loaded(stderr):
+    """The modules of SLOW_IMPORTS a process run with ``python -X importtime``
+    imported (that log, on its stderr, names every module it imports)."""
+    names = {line.rsplit("|", 1)[-1].strip().split(".")[0] for line in stderr.splitlines()
+             if line.startswith("import time:")}
+    return [m for m in SLOW_IMPORTS if m in names]
 
 
 def is_png(path) -> bool:
@@ -66,8 +77,23 @@ def paths(n_vehicles=2, n_time=200):
     return dict(time=t, vehicle=np.array([f"v{k}" for k in range(n_vehicles)], dtype=object), x=x, y=y)
 
 
-def test_demo_from_the_command_line_writes_its_two_files_and_nothing_else(tmp_path):
-    done = command(["demo", "-o", str(tmp_path / "out"), "--json"], tmp_path)
+# The two commands from the command line, each run once (python -m rubbersheet,
+# with -X importtime for the import test below) and checked by the tests after.
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("demo")
+    return cwd, command(["demo", "-o", str(cwd / "out"), "--json"], cwd, flags=["-X", "importtime"])
+
+
+@pytest.fixture(scope="module")
+def simulate_run(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("simulate")
+    (cwd / "two.toml").write_text(SCENARIO)
+    return cwd, command(["simulate", "two.toml", "-o", "out"], cwd, flags=["-X", "importtime"])
+
+
+def test_demo_from_the_command_line_writes_its_two_files_and_nothing_else(demo_run):
+    tmp_path, done = demo_run
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
     out = tmp_path / "out"
@@ -79,9 +105,8 @@ def test_demo_from_the_command_line_writes_its_two_files_and_nothing_else(tmp_pa
     assert "Traceback" not in done.stderr
 
 
-def test_simulate_from_the_command_line_draws_every_vehicle(tmp_path):
-    (tmp_path / "two.toml").write_text(SCENARIO)
-    done = command(["simulate", "two.toml", "-o", "out"], tmp_path)
+def test_simulate_from_the_command_line_draws_every_vehicle(simulate_run):
+    tmp_path, done = simulate_run
     assert done.returncode == 0, done.stderr
     assert f"figure: {Path('out') / 'two.png'}" in done.stdout
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["two.nc", "two.png"]
@@ -89,28 +114,17 @@ def test_simulate_from_the_command_line_draws_every_vehicle(tmp_path):
     assert list(read_netcdf(tmp_path / "out" / "two.nc").vehicle.values) == ["a", "b"]
 
 
-IMPORTS = """
-import sys
-from rubbersheet.cli import app
-try:
-    app({args!r})
-except SystemExit as exc:
-    assert not exc.code, exc.code
-print("loaded:", *(m for m in ("xarray", "pandas", "dask", "distributed", "matplotlib") if m in sys.modules))
-"""
-
-
-@pytest.mark.parametrize("args", [["demo", "-o", "out"], ["simulate", "two.toml", "-o", "out", "--json"]],
+@pytest.mark.parametrize("run, figure", [("demo_run", "demo.png"), ("simulate_run", "two.png")],
                          ids=["demo", "simulate"])
-def test_the_commands_import_neither_xarray_pandas_dask_nor_matplotlib(tmp_path, args):
+def test_the_commands_import_neither_xarray_pandas_dask_nor_matplotlib(run, figure, request):
     """Not timed: the modules whose import made the start-up slow stay out
-    of the command's process (matplotlib is the worker's)."""
-    (tmp_path / "two.toml").write_text(SCENARIO)
-    done = subprocess.run([sys.executable, "-c", IMPORTS.format(args=args)], cwd=tmp_path, env=env(),
-                          capture_output=True, text=True)
+    of the command's process (matplotlib is the worker's, a process of its
+    own, not run with -X importtime); the figure is drawn all the same."""
+    tmp_path, done = request.getfixturevalue(run)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines()[-1] == "loaded:", done.stdout
-    assert is_png(tmp_path / "out" / f"{'demo' if args[0] == 'demo' else 'two'}.png")
+    assert "import time:" in done.stderr  # the log is there to read
+    assert loaded(done.stderr) == [], loaded(done.stderr)
+    assert is_png(tmp_path / "out" / figure)
 
 
 WORKER = """
