@@ -51,8 +51,8 @@ def run_script():
 
 
 def test_a_second_process_loads_the_engine_from_the_disk_cache():
-    exec(SCRIPT, {})  # this process: compiles and stores, unless an earlier process did
-    stats, stderr = run_script()  # a second process
+    run_script()  # compiles and stores, unless an earlier process did
+    stats, stderr = run_script()
     for name, (hits, misses, index) in stats.items():
         assert misses == 0 and hits >= 1, (name, hits, misses)
         assert Path(index).is_file(), index
