@@ -341,6 +341,16 @@ _accept_step = make_accept_step(_dense, _interp)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
+def scratch(n, ne):
+    """One run's work arrays for n components and ne events: y_new, y_tmp (n,),
+    the stages k (16, n), the dense output's coefficients (8, n), the event
+    values g_old, g_new, g_tmp (ne,) and the fired events' index, sign and
+    time (ne,)."""
+    return (np.empty(n), np.empty(n), np.empty((N_STAGES_EXTENDED, n)), np.empty((8, n)), np.empty(ne),
+            np.empty(ne), np.empty(ne), np.empty(ne, np.int64), np.empty(ne, np.int64), np.empty(ne))
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def before_trial(t, h, t_end, d, n_trials, max_steps):
     """(status, h, last) before a trial step from t: status -1 (max_steps
     trials made) or -2 (h too small or not finite) to stop, else 0, with h cut
@@ -392,16 +402,7 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
     rtol_v = _as_vector(rtol, n)
     samples = np.full((ns, n), np.nan)
     y = y0.copy()
-    ynew = np.empty(n)
-    ytmp = np.empty(n)
-    k = np.empty((N_STAGES_EXTENDED, n))
-    rc = np.empty((8, n))
-    g_old = np.empty(ne)
-    g_new = np.empty(ne)
-    gtmp = np.empty(ne)
-    fired_j = np.empty(ne, np.int64)
-    fired_s = np.empty(ne, np.int64)
-    fired_t = np.empty(ne)
+    ynew, ytmp, k, rc, g_old, g_new, gtmp, fired_j, fired_s, fired_t = scratch(n, ne)
     n_logged = ne - ne  # (not a literal 0: literals would specialise _resize once more)
     ev_index, ev_dir, ev_time, ev_state = _resize(np.empty(0, np.int64), np.empty(0, np.int64),
                                                   np.empty(0), np.empty((0, n)), n_logged, 16 + n_logged)

@@ -40,8 +40,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .dop853 import (A, B, C, E3, E5, N_STAGES, N_STAGES_EXTENDED, _accept_step, after_trial,
-                     before_trial, next_step)
+from .dop853 import A, B, C, E3, E5, N_STAGES, _accept_step, after_trial, before_trial, next_step, scratch
 from .dopri import _as_vector, _hinit, _resize
 from .layout import NP
 
@@ -189,16 +188,7 @@ def integrate_lanes(rhs, lane_rhs, events, lane_events, lo, hi, y0s, t0, t_end, 
 
     # one run's arrays, for the steps handed to the one-run code
     y1 = np.empty(n)
-    ynew1 = np.empty(n)
-    ytmp1 = np.empty(n)
-    k1 = np.empty((N_STAGES_EXTENDED, n))
-    rc1 = np.empty((8, n))
-    g_old1 = np.empty(ne)
-    g_new1 = np.empty(ne)
-    gtmp1 = np.empty(ne)
-    fired_j = np.empty(ne, np.int64)
-    fired_s = np.empty(ne, np.int64)
-    fired_t = np.empty(ne)
+    ynew1, ytmp1, k1, rc1, g_old1, g_new1, gtmp1, fired_j, fired_s, fired_t = scratch(n, ne)
 
     next_run = lo
     n_active = 0
