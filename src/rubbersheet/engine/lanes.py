@@ -165,7 +165,7 @@ def integrate_lanes(rhs, lane_rhs, events, lane_events, lo, hi, y0s, t0, t_end, 
     g_new = np.empty((ne, nl))
     params = np.empty(nl * NP)
     columns = np.empty((NP, nl))
-    scratch = np.empty((3, nl))
+    rhs_scratch = np.empty((3, nl))
     y_flat, ynew_flat, ytmp_flat = y.reshape(n * nl), ynew.reshape(n * nl), ytmp.reshape(n * nl)
     k_flat = k.reshape((N_STAGES + 1, n * nl))
     h_flat = np.empty(n * nl)  # each lane's h, once per component
@@ -261,12 +261,12 @@ def integrate_lanes(rhs, lane_rhs, events, lane_events, lo, hi, y0s, t0, t_end, 
             _combine(y_flat, k_flat, A[s, :s], h_flat, acc5, ytmp_flat)
             for l in range(nl):
                 t_stage[l] = t[l] + C[s] * h[l]
-            lane_rhs(t_stage, ytmp, shared, params, columns, k[s], scratch)
+            lane_rhs(t_stage, ytmp, shared, params, columns, k[s], rhs_scratch)
         _combine(y_flat, k_flat, B, h_flat, acc5, ynew_flat)
         _error_norms(y, ynew, k_flat, h, atol_v, rtol_v, acc5, acc3, err5, err3, finite, err)
         for l in range(nl):
             t_stage[l] = t[l] + h[l]
-        lane_rhs(t_stage, ynew, shared, params, columns, k[N_STAGES], scratch)  # FSAL, all lanes
+        lane_rhs(t_stage, ynew, shared, params, columns, k[N_STAGES], rhs_scratch)  # FSAL, all lanes
         if ne > 0:
             lane_events(ynew, shared, columns, g_new)
 
