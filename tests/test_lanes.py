@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rubbersheet import Membrane
-from rubbersheet.engine import builtin, dopri
+from rubbersheet.engine import builtin
 from rubbersheet.engine.fields import MembraneField
 from rubbersheet.engine.lanes import LANES, n_chunks
 from rubbersheet.engine.simulate import STOP_REASONS, initial_state, pack_vehicles, terminal_flags

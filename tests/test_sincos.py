@@ -1,7 +1,6 @@
 """engine.sincos against the C library (NumPy's sin and cos, correctly rounded
 on these arguments to within the 1 ulp asserted)."""
 
-import math
 
 import numba as nb
 import numpy as np
