@@ -70,7 +70,8 @@ def measured(request, recordings):
 
 def test_centre_is_fitted_and_gaps_are_filled(measured, recordings):
     prepared, track = measured
-    assert math.hypot(prepared.attrs["centre_x"] - CENTRE[0], prepared.attrs["centre_y"] - CENTRE[1]) < 0.01
+    assert prepared.attrs["centre_method"] == "dynamics-fit"
+    assert math.hypot(prepared.attrs["centre_x"] - CENTRE[0], prepared.attrs["centre_y"] - CENTRE[1]) < 0.002
     assert track.attrs["position_noise"] == pytest.approx(0.0005, rel=0.1)
     # every gap was short: one segment, all filled and flagged
     assert prepared["gap_filled"].values.all() and prepared["gap_frames"].values.max() == 5
@@ -85,7 +86,7 @@ def test_precession_within_one_degree(measured, truth):
     assert abs(math.degrees(m.precession - truth["precession"])) < 1.0
     assert abs(math.degrees(m.fit.precession - truth["precession"])) < 1.0
     # the fit's uncertainty covers its error
-    assert abs(m.fit.precession - truth["fit"].precession) < 3 * m.fit.precession_err
+    assert abs(m.fit.precession - truth["fit"].precession) < 3 * m.fit.precession_se
 
 
 def test_tau_within_five_percent(measured, truth):
@@ -106,8 +107,8 @@ def test_turning_law_within_five_percent_of_the_model(measured, orbit):
     model = model_turning(orbit.membrane, orbit.vehicle, law.r[sampled])
     np.testing.assert_allclose(law.k[sampled], model, rtol=0.05)
     # the imbalance read from the turning law (Fig. S1): a / sin theta = k (1 + epsilon cot theta)
-    assert law.epsilon_err < 0.02
-    assert abs(law.epsilon - EPSILON) < 3 * law.epsilon_err
+    assert law.epsilon_se < 0.02
+    assert abs(law.epsilon - EPSILON) < 3 * law.epsilon_se
 
 
 def test_a_balanced_car_has_no_heading_dependence(orbit):
@@ -137,19 +138,37 @@ def test_clockwise_orbit_keeps_the_simulators_sign_convention():
     assert m.fit.tau == pytest.approx(2 / EPSILON, rel=0.05)
 
 
-def test_long_gaps_split_the_trajectory(orbit, tmp_path):
-    n = orbit.ds.sizes["time"]
-    tracked = dropped_frames(n, long_gap=(7000, 60))
-    prepared = prepare(read_recording(synthetic_recording(tmp_path / "gap.csv", orbit, tracked=tracked)),
-                       centre=CENTRE)
+def _gap_take(orbit, path):
+    """The orbit's recording untracked for 100 frames (0.83 s) from frame 3000 and
+    300 frames (2.5 s) from frame 7000, besides the usual dropped frames."""
+    tracked = dropped_frames(orbit.ds.sizes["time"], long_gap=(3000, 100))
+    tracked[7000:7300] = False
+    return synthetic_recording(path, orbit, tracked=tracked)
+
+
+def test_a_short_untracked_stretch_is_bridged_and_a_long_one_splits(orbit, tmp_path):
+    ds = read_recording(_gap_take(orbit, tmp_path / "gap.csv"))
+    prepared = prepare(ds, centre=CENTRE)
     parts = tracks(prepared)
     assert [p.attrs["segment"] for p in parts] == [0, 1]
     long = prepared["gap_frames"].values > 5
-    assert long.sum() == 1 and not prepared["gap_filled"].values[long].any()
-    assert prepared["gap_start"].values[long][0] == pytest.approx(7000 / 120)
+    assert list(prepared["gap_action"].values[long]) == ["bridged", "split"]
+    assert prepared["gap_duration"].values[long] == pytest.approx([100 / 120, 300 / 120])
+    assert list(prepared["gap_filled"].values[long]) == [True, False]
+    assert prepared["gap_start"].values[long][0] == pytest.approx(3000 / 120)
     assert parts[0]["time"].values[-1] < 7000 / 120 < parts[1]["time"].values[0]
-    for part in parts:  # each half still measures the precession
+    # the bridge is flagged (left out of k(r) and the fits) and follows the true path to the noise
+    bridged = slice(3000, 3100)
+    assert parts[0]["interpolated"].values[bridged].all()
+    miss = np.hypot(prepared["x"].values[bridged, 0] - orbit.ds.x.values[bridged, 0],
+                    prepared["y"].values[bridged, 0] - orbit.ds.y.values[bridged, 0])
+    assert miss.max() < 0.001
+    for part in parts:  # each piece still measures the precession
         assert abs(measure_orbit(part).precession - precession_per_period(orbit.run.apsides[0])) < math.radians(1)
+    # the limit is an option: at 0.5 s the 100-frame stretch splits too
+    assert len(tracks(prepare(ds, centre=CENTRE, split_gap=0.5))) == 3
+    with pytest.raises(ValueError, match=r"split_gap = -1 is not allowed"):
+        prepare(ds, split_gap=-1)
 
 
 def test_tilted_frame_is_levelled_by_the_plane_fit(orbit, tmp_path):
@@ -189,11 +208,11 @@ def test_orbit_fit_recovers_a_model_curve():
     phi = np.linspace(0, 40, 8000)
     r = 0.6 + np.exp(-phi / 30) * (0.004 * np.cos(phi + 0.3) + 0.08 * np.cos(1.3 * phi - 1.0))
     fit = fit_orbit(phi, r + rng.normal(0, 0.0005, phi.size))
-    assert fit.omega == pytest.approx(1.3, abs=4 * fit.omega_err)
-    assert fit.tau == pytest.approx(30, abs=4 * fit.tau_err)
-    assert fit.r_c == pytest.approx(0.6, abs=4 * fit.r_c_err)
+    assert fit.omega == pytest.approx(1.3, abs=4 * fit.omega_se)
+    assert fit.tau == pytest.approx(30, abs=4 * fit.tau_se)
+    assert fit.r_c == pytest.approx(0.6, abs=4 * fit.r_c_se)
     assert fit.A1 == pytest.approx(0.004, abs=3e-4) and fit.phi2 == pytest.approx(-1.0, abs=0.01)
-    assert fit.precession == pytest.approx(2 * math.pi / 1.3 - 2 * math.pi, abs=4 * fit.precession_err)
+    assert fit.precession == pytest.approx(2 * math.pi / 1.3 - 2 * math.pi, abs=4 * fit.precession_se)
     with pytest.raises(ValueError, match="one revolution"):
         fit_orbit(phi[:500], r[:500])
 
@@ -232,8 +251,14 @@ def test_fit_recovers_C_and_epsilon_within_two_percent(short_recording):
     for name, true in (("C", 0.08), ("epsilon", 0.04)):  # the errors are honest
         assert abs(result.values[name] - true) < 4 * result.errors[name]
     assert result.rms == pytest.approx(0.0005, rel=0.1)  # down to the noise
-    # the centre, fitted badly from 1.5 revolutions by a circle, is put right by the dynamics
-    assert math.hypot(result.values["centre_x[0]"], result.values["centre_y[0]"]) > 0.01
+    # results keyed by parameter name: the shared ones, the centre per file, the rest per trajectory
+    assert set(result.values) == set(result.se) == {"C", "epsilon"}
+    (centre,) = result.centres
+    assert centre["fitted"] and math.hypot(centre["x"] - CENTRE[0], centre["y"] - CENTRE[1]) < 0.002
+    (trajectory,) = result.trajectories
+    assert trajectory["name"].endswith("short.csv[car]") and not trajectory["speed_fitted"]
+    assert trajectory["speed"] == pytest.approx(0.2, rel=0.01)
+    assert not any("[" in key for key in result.as_dict()["values"])
 
 
 def test_membrane_constant_from_a_point_cloud():
@@ -265,8 +290,13 @@ def test_analyze_json_and_figures(recordings, truth, tmp_path):
     report = json.loads(result.stdout)
     assert len(report["trajectories"]) == 2
     for item in report["trajectories"]:
-        assert set(item) >= {"source", "n_frames", "gaps", "outcome", "precession_deg", "precession_std_deg",
-                             "r_c", "half_life_rev", "k_of_r"}
+        assert set(item) >= {"source", "n_frames", "gaps", "outcome", "precession_deg", "precession_se_deg",
+                             "precession_spread_deg", "precession_n", "r_c", "half_life_rev", "k_of_r", "centre"}
+        assert "precession_std_deg" not in item and "k_std" not in item["k_of_r"]
+        # a standard error is the spread over the square root of the periods it averages
+        assert item["precession_se_deg"] == pytest.approx(item["precession_spread_deg"]
+                                                          / math.sqrt(item["precession_n"]))
+        assert item["centre"]["method"] == "dynamics-fit" and item["centre"]["x_se"] < 0.002
         assert item["n_frames"] == 14401 and item["gaps"] > 50 and item["outcome"] == "bound"
         assert abs(item["precession_deg"] - math.degrees(truth["precession"])) < 1.0
         assert item["half_life_rev"] == pytest.approx(2 * math.log(2) / EPSILON / (2 * math.pi), rel=0.05)
@@ -300,3 +330,136 @@ def test_fit_membrane_command(tmp_path):
                                  "--json"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout)["lam"] == pytest.approx(6.5, rel=0.02)
+
+
+# -- the default centre, gaps and what the data cannot support -------------------------------
+
+@pytest.fixture(scope="module")
+def tilt_take(tmp_path_factory):
+    """A clean take as a user would record it: the heavy car (epsilon = 0.05)
+    on the default (tilt) sheet for 120 s at 120 Hz with 0.5 mm noise, the
+    sheet's centre at (0.35, 0.25) m of the lab. A circle fitted to this
+    rosette misses the centre by 1.2 cm and the precession by 1.8 degrees."""
+    o = simulate_orbit()
+    path = synthetic_recording(tmp_path_factory.mktemp("tilt") / "take.csv", o)
+    return path, math.degrees(precession_per_period(o.run.apsides[0]))
+
+
+def test_the_default_centre_is_the_one_the_dynamics_fix(tilt_take):
+    path, truth = tilt_take
+    ds = read_recording(path)
+    prepared = prepare(ds)
+    a = prepared.attrs
+    assert a["centre_method"] == "dynamics-fit" and a["centre_note"] == ""
+    off = (a["centre_x"] - CENTRE[0], a["centre_y"] - CENTRE[1])
+    assert math.hypot(*off) < 0.004
+    assert abs(off[0]) < 4 * a["centre_x_se"] and abs(off[1]) < 4 * a["centre_y_se"]  # honest errors
+    (track,) = tracks(prepared)
+    m = measure_orbit(track)
+    assert abs(math.degrees(m.precession) - truth) < 0.3
+    assert abs(math.degrees(m.fit.precession) - truth) < 0.3
+    # what a circle fit gives on this take (the old default): the reason for the new one
+    circle = prepare(ds, centre="circle")
+    assert circle.attrs["centre_method"] == "circle-fit" and math.isnan(circle.attrs["centre_x_se"])
+    assert math.hypot(circle.attrs["centre_x"] - CENTRE[0], circle.attrs["centre_y"] - CENTRE[1]) > 0.008
+
+
+def test_analyze_reports_the_centre_and_its_method(tilt_take, tmp_path):
+    path, truth = tilt_take
+    result = runner.invoke(app, ["analyze", str(path), "-o", str(tmp_path), "--json"])
+    assert result.exit_code == 0, result.output
+    (item,) = json.loads(result.stdout)["trajectories"]
+    centre = item["centre"]
+    assert centre["method"] == "dynamics-fit" and centre["bodies"] == "fitted to car"
+    assert math.hypot(centre["x"] - CENTRE[0], centre["y"] - CENTRE[1]) < 0.004 and 0 < centre["x_se"] < 0.004
+    assert item["precession_deg"] == pytest.approx(truth, abs=0.3)
+    assert item["half_life_reason"] is None and item["eccentricity"] == "decaying"
+
+
+def test_analyze_reports_bridged_and_splitting_gaps(orbit, tmp_path):
+    path = _gap_take(orbit, tmp_path / "gap.csv")
+    args = ["analyze", str(path), "--centre", f"{CENTRE[0]},{CENTRE[1]}", "-o", str(tmp_path / "out")]
+    result = runner.invoke(app, args + ["--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    first, second = report["trajectories"]
+    assert (first["segment"], second["segment"]) == (0, 1)
+    (bridge,) = first["gap_detail"]["bridged"]
+    assert bridge["frames"] == 100 and bridge["duration_s"] == pytest.approx(100 / 120, abs=1e-4)
+    assert bridge["start_s"] == pytest.approx(3000 / 120, abs=1e-4)
+    assert first["gaps"] == first["gap_detail"]["interpolated"] + 1 and first["gap_detail"]["split_gap_s"] == 2.0
+    (split,) = first["gap_detail"]["split"]
+    assert split["frames"] == 300 and first["centre"]["method"] == "given" and first["centre"]["x_se"] is None
+    # the two pieces are one trial, not two
+    (ensemble,) = report["ensemble"]
+    assert ensemble["trials"] == 1 and ensemble["segments"] == 2
+    human = runner.invoke(app, args)
+    assert human.exit_code == 0
+    said = " ".join(human.stderr.split())
+    assert "untracked for 0.833 s (100 frames)" in said and "bridged within the track" in said
+    assert "untracked for 2.5 s" in said and "split there" in said
+    assert "trials" not in human.stdout
+    assert "centre of" in human.stdout and "(given)" in human.stdout
+
+
+def _model_curve(phi, decay, A2=0.08, noise=0.0005, seed=5):
+    rng = np.random.default_rng(seed)
+    r = 0.6 + np.exp(-decay * phi) * (0.004 * np.cos(phi + 0.3) + A2 * np.cos(1.3 * phi - 1.0))
+    return r + rng.normal(0, noise, phi.size)
+
+
+def test_a_track_shorter_than_two_radial_periods_has_no_fit_precession():
+    phi = np.linspace(0, 2 * math.pi * 1.2, 3000)  # 1.56 radial periods
+    fit = fit_orbit(phi, _model_curve(phi, 1 / 30))
+    assert fit.radial_periods == pytest.approx(1.56, abs=0.05)
+    assert math.isnan(fit.precession) and math.isnan(fit.half_life_rev)
+    assert "1.6 radial periods" in fit.precession_reason and "needs 2" in fit.precession_reason
+    d = fit.as_dict()
+    assert d["precession_deg"] is None and d["half_life_rev"] is None and d["tau"] is None
+    assert d["precession_reason"] == d["half_life_reason"] == fit.precession_reason
+    assert d["r_c"] == pytest.approx(0.6, abs=0.005)  # the mean radius is still measured
+
+
+def test_a_growing_eccentricity_is_growing_not_a_negative_half_life():
+    phi = np.linspace(0, 40, 8000)
+    fit = fit_orbit(phi, _model_curve(phi, -1 / 30, A2=0.02))
+    assert fit.eccentricity == "growing" and not fit.precession_reason
+    assert math.isnan(fit.half_life_rev) and fit.half_life_reason.startswith("growing")
+    assert fit.doubling_rev == pytest.approx(30 * math.log(2) / (2 * math.pi), rel=0.05)
+    d = fit.as_dict()
+    assert d["half_life_rev"] is None and d["eccentricity"] == "growing" and d["doubling_rev"] > 0
+    assert d["decay_per_rad"] == pytest.approx(-1 / 30, rel=0.05)
+
+
+def test_a_steady_or_barely_changing_eccentricity_has_no_half_life():
+    phi = np.linspace(0, 40, 8000)  # 6.4 revolutions
+    steady = fit_orbit(phi, _model_curve(phi, 0.0))
+    assert steady.eccentricity == "steady" and math.isnan(steady.half_life_rev)
+    assert steady.half_life_reason.startswith("steady") and not steady.precession_reason
+    # significant but slow: a half-life of 66 rev, ten takes
+    slow = fit_orbit(phi, _model_curve(phi, 1 / 600, noise=1e-6))
+    assert slow.eccentricity == "decaying" and math.isnan(slow.half_life_rev)
+    assert "too slowly" in slow.half_life_reason and "5 times" in slow.half_life_reason
+
+
+def test_a_circular_orbit_or_a_failed_fit_measures_no_precession():
+    import dataclasses
+
+    phi = np.linspace(0, 40, 8000)
+    circular = fit_orbit(phi, _model_curve(phi, 1 / 30, A2=0.0005))
+    assert math.isnan(circular.precession) and "no radial oscillation" in circular.precession_reason
+    good = fit_orbit(phi, _model_curve(phi, 1 / 30))
+    assert not good.precession_reason and not good.half_life_reason
+    failed = dataclasses.replace(good, converged=False, message="the iterations ran out")
+    assert math.isnan(failed.precession) and "did not converge" in failed.half_life_reason
+
+
+def test_the_apsides_precession_needs_two_periapsides():
+    from rubbersheet.analysis.apsides import OrbitMeasures
+
+    one = np.array([[1.0, 0.5, 0.0, 1.0, 1.0], [5.0, 0.7, 2.0, -1.0, 1.0]])
+    m = OrbitMeasures(one, np.zeros(0), "bound", 0.5, 0.7, None, "the orbit fit needs at least one revolution")
+    assert m.precession is None and m.precession_se is None and m.precession_spread is None
+    assert m.precession_reason == "1 periapsis found: the precession needs 2 (a radial period)"
+    two = OrbitMeasures(one, np.array([2 * math.pi - 1.0]), "bound", 0.5, 0.7, None)
+    assert two.precession == pytest.approx(-1.0) and two.precession_spread is None and not two.precession_reason

@@ -4,15 +4,15 @@ A noisy scenario's trials are stored as one "vehicle" per (trial, vehicle),
 named ``NAME.tK`` (trial K of vehicle NAME; :func:`trial_name`). Recordings of
 repeated trials are grouped by their vehicle (rigid body) name. For each group
 :func:`ensemble_statistics` gives, for every measure, the mean and the spread
-(sample standard deviation, ddof = 1) over the trials where it exists, and
-their number, as the paper reports them.
+(sample standard deviation, ddof = 1) over the trials where it exists, the
+standard error of the mean and their number, as the paper reports them.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from typing import Iterable, Sequence
+from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
@@ -37,27 +37,47 @@ def template_of(name: str) -> str:
 
 
 def mean_spread(values: Iterable) -> dict:
-    """``mean``, ``std`` (ddof 1; None with fewer than two) and ``n`` of the finite values."""
+    """``mean``, ``spread`` (sample standard deviation over the values, ddof
+    1; None with fewer than two), ``se`` (the standard error of the mean,
+    spread / sqrt(n)) and ``n`` of the finite values. ``std`` is the old
+    name of ``spread``, kept for the readers of earlier summaries."""
     v = np.array([x for x in values if x is not None and math.isfinite(x)], float)
-    return dict(mean=float(v.mean()) if v.size else None, std=float(v.std(ddof=1)) if v.size > 1 else None,
-                n=int(v.size))
+    spread = float(v.std(ddof=1)) if v.size > 1 else None
+    return dict(mean=float(v.mean()) if v.size else None, spread=spread, std=spread,
+                se=None if spread is None else spread / math.sqrt(v.size), n=int(v.size))
 
 
-def ensemble_statistics(rows: Sequence[dict], name_key: str = "name", measures=MEASURES) -> list[dict]:
+def ensemble_statistics(rows: Sequence[dict], name_key: str = "name", measures=MEASURES,
+                        trial_key: Optional[str] = None) -> list[dict]:
     """Per vehicle template (:func:`template_of` of ``row[name_key]``), in
-    first-seen order: ``trials`` (rows in the group), ``outcomes`` (counts)
-    and ``mean``/``std``/``n`` of every measure over the trials."""
+    first-seen order: ``trials``, ``outcomes`` (counts) and
+    ``mean``/``spread``/``se``/``n`` of every measure over the trials.
+
+    Each row is a trial; with ``trial_key`` the rows that share its value
+    are pieces of one trial (the segments of one recording split by a long
+    gap): they count once, ``segments`` counts them, and the trial's measure
+    is the mean of its pieces' values."""
     groups: dict = {}
     for row in rows:
         groups.setdefault(template_of(row[name_key]), []).append(row)
     out = []
     for template, members in groups.items():
-        outcomes: dict = {}
+        trials: dict = {}
         for m in members:
-            outcomes[m.get("outcome", "")] = outcomes.get(m.get("outcome", ""), 0) + 1
-        out.append(dict(vehicle=template, trials=len(members), outcomes=outcomes,
-                        **{key: mean_spread(m.get(key) for m in members) for key in measures}))
+            trials.setdefault(m[trial_key] if trial_key else len(trials), []).append(m)
+        outcomes: dict = {}
+        for pieces in trials.values():
+            outcome = pieces[-1].get("outcome", "")  # how the trial ended
+            outcomes[outcome] = outcomes.get(outcome, 0) + 1
+        stats = {key: mean_spread(_mean_of(p.get(key) for p in pieces) for pieces in trials.values())
+                 for key in measures}
+        out.append(dict(vehicle=template, trials=len(trials), segments=len(members), outcomes=outcomes, **stats))
     return out
+
+
+def _mean_of(values) -> Optional[float]:
+    v = [x for x in values if x is not None and math.isfinite(x)]
+    return float(np.mean(v)) if v else None
 
 
 def orbit_measures(t: np.ndarray, x: np.ndarray, y: np.ndarray, apsides: np.ndarray,

@@ -4,9 +4,11 @@
 membrane constant lambda and each trajectory's speed) whose simulated paths
 best match measured ones: least squares on the positions, every simulation
 started from its measured trajectory's first state (position and heading,
-refined as nuisance parameters unless ``align="start"``). The uncertainties
+refined as nuisance parameters unless ``align="start"``). The standard errors
 come from the Jacobian at the optimum, scaled by the residuals' correlation
-length (analysis.apsides.correlation_length).
+length (analysis.apsides.correlation_length). Results are keyed by
+parameter name: the shared ones in ``values``, the centre per source file,
+the speed and start per trajectory.
 
 :func:`fit_membrane` fits the bare sheet (paper S8.1, eq. freeSln) to a
 measured point cloud: the centre, the height of the frame and lambda given R,
@@ -38,7 +40,9 @@ MISSING_PENALTY = 0.5  # m: residual where the simulated car has already stopped
 @dataclasses.dataclass(frozen=True)
 class Measured:
     """One measured trajectory as the fit uses it: times from 0 (s), positions
-    (n, 2) in the sheet frame (m), its start (x0, y0, heading) and speed."""
+    (n, 2) in the sheet frame (m), its start (x0, y0, heading) and speed;
+    ``centre`` (m): where that frame's origin lies in its file's frame (the
+    centre prepare chose)."""
 
     name: str
     source: str
@@ -47,6 +51,7 @@ class Measured:
     start: tuple[float, float, float]
     speed: float
     frame_rate: float
+    centre: tuple[float, float] = (0.0, 0.0)
 
 
 def measured_from_track(track: xr.Dataset, duration: Optional[float] = None) -> Measured:
@@ -68,24 +73,34 @@ def measured_from_track(track: xr.Dataset, duration: Optional[float] = None) -> 
     rate = float(track.attrs.get("frame_rate", 1.0 / np.median(np.diff(t))))
     source = str(track.attrs.get("source", ""))
     name = f"{source}[{track.attrs.get('vehicle', '')}]"
+    centre = (float(track.attrs.get("centre_x", 0.0)), float(track.attrs.get("centre_y", 0.0)))
     return Measured(name, source, t[keep], np.column_stack([track["x"].values[keep], track["y"].values[keep]]),
-                    start, v, rate)
+                    start, v, rate, centre)
 
 
 @dataclasses.dataclass(frozen=True)
 class VehicleFit:
-    """Result of :func:`fit_vehicle`: fitted ``values`` and standard
-    ``errors`` by parameter name (``C``, ``epsilon``, ``lam``, ``speed[k]``,
-    ``x0[k]``, ``y0[k]``, ``heading0[k]``, ``centre_x[s]``, ``centre_y[s]``
-    for source s), the fitted vehicle and membrane,
-    the rms position residual (m), and per trajectory the measured and
-    simulated paths for the figure; ``at_bound``: the parameters whose
-    estimate stopped at a bound of the search (C in [1e-4, 1], epsilon in
-    [-0.9, 0.9], lam in [0.05, 1000] m, speed within 0.05 to 20 times the
-    measured one): not estimates, the data ask for more."""
+    """Result of :func:`fit_vehicle`, keyed by parameter name.
+
+    ``values`` and ``se`` (standard errors): the shared parameters fitted
+    (``C``, ``epsilon``, ``lam``); ``centres``: per source file, the sheet's
+    centre found (``x``, ``y`` and their ``x_se``, ``y_se``, m, in the
+    file's levelled frame; ``shift_x``, ``shift_y``: its move from the
+    centre prepare gave; ``fitted`` False when held); ``trajectories``: per
+    trajectory its ``name``, ``source``, ``speed`` (m/s; ``speed_se``,
+    ``speed_fitted``) and start ``x0``, ``y0`` (m, sheet frame),
+    ``heading0`` (rad) with their standard errors. Also the fitted vehicle
+    and membrane, the rms position residual (m), and per trajectory the
+    measured and simulated paths for the figure; ``at_bound``: the
+    parameters whose estimate stopped at a bound of the search (C in
+    [1e-4, 1], epsilon in [-0.9, 0.9], lam in [0.05, 1000] m, a speed within
+    0.05 to 20 times the measured one, named ``speed of NAME``): not
+    estimates, the data ask for more."""
 
     values: dict
-    errors: dict
+    se: dict
+    centres: list
+    trajectories: list
     vehicle: Vehicle
     membrane: Membrane
     rms: float
@@ -98,14 +113,23 @@ class VehicleFit:
     evaluations: int
     at_bound: tuple = ()
 
-    def as_dict(self) -> dict:
-        def num(v):
-            return None if not math.isfinite(v) else float(v)
+    @property
+    def errors(self) -> dict:
+        """The old name of :attr:`se`."""
+        return self.se
 
-        return dict(values={k: num(v) for k, v in self.values.items()},
-                    errors={k: num(v) for k, v in self.errors.items()}, rms=num(self.rms), n=self.n,
-                    success=self.success, message=self.message, evaluations=self.evaluations,
-                    trajectories=[m.name for m in self.measured], at_bound=list(self.at_bound))
+    def as_dict(self) -> dict:
+        return dict(values={k: _num(v) for k, v in self.values.items()},
+                    se={k: _num(v) for k, v in self.se.items()},
+                    centres=[{k: _num(v) if isinstance(v, float) else v for k, v in c.items()} for c in self.centres],
+                    trajectories=[{k: _num(v) if isinstance(v, float) else v for k, v in t.items()}
+                                  for t in self.trajectories],
+                    rms=_num(self.rms), n=self.n, success=self.success, message=self.message,
+                    evaluations=self.evaluations, at_bound=list(self.at_bound))
+
+
+def _num(v):
+    return None if v is None or not math.isfinite(v) else float(v)
 
 
 BOUND_TOLERANCE = 1e-3  # of a parameter's scale: closer to a bound than this is "at the bound"
@@ -223,15 +247,48 @@ def fit_vehicle(tracks: Sequence, membrane: Membrane, vehicle: Vehicle, *,
     car, sheet, speeds, starts, shifts = unpack(sol.x)
     simulated = [path + shift for path, shift in
                  zip(_simulate_paths(sheet, car, measured, starts, speeds, rtol), shifts)]
-    values = dict(zip(names, (float(v) for v in sol.x)))
-    errors = dict(zip(names, (float(e) for e in err)))
-    for k, v in enumerate(speeds):  # report the speed used even when not fitted
-        values.setdefault(f"speed[{k}]", v)
-        errors.setdefault(f"speed[{k}]", math.nan)
-    at_bound = tuple(n for n, v, active, s, lo, hi in zip(names, sol.x, sol.active_mask, scale, lower, upper)
+    flat = dict(zip(names, (float(v) for v in sol.x)))
+    flat_se = dict(zip(names, (float(e) for e in err)))
+    at_bound = tuple(_public_name(n, measured) for n, v, active, s, lo, hi in
+                     zip(names, sol.x, sol.active_mask, scale, lower, upper)
                      if active != 0 or min(abs(v - lo), abs(hi - v)) <= BOUND_TOLERANCE * s)
-    return VehicleFit(values, errors, car, sheet, float(np.sqrt(np.mean(res**2))), int(res.size), corr,
+    shared = [n for n in ("C", "epsilon", "lam") if n in flat]
+    return VehicleFit({n: flat[n] for n in shared}, {n: flat_se[n] for n in shared},
+                      _centres(sources, measured, flat, flat_se),
+                      _trajectories(measured, flat, flat_se, speeds, starts),
+                      car, sheet, float(np.sqrt(np.mean(res**2))), int(res.size), corr,
                       measured, simulated, bool(sol.success), str(sol.message), int(sol.nfev), at_bound)
+
+
+def _public_name(name, measured):
+    """``speed[k]`` -> ``speed of NAME``; shared names unchanged."""
+    if "[" not in name:
+        return name
+    base, k = name.rstrip("]").split("[")
+    return f"{base} of {measured[int(k)].name}"
+
+
+def _centres(sources, measured, flat, flat_se) -> list:
+    """Per source, the sheet's centre in its file's frame: prepare's plus the fitted shift."""
+    out = []
+    for s, source in enumerate(sources):
+        origin = next(m.centre for m in measured if m.source == source)
+        sx, sy = flat.get(f"centre_x[{s}]", 0.0), flat.get(f"centre_y[{s}]", 0.0)
+        out.append(dict(source=source, x=origin[0] + sx, y=origin[1] + sy,
+                        x_se=flat_se.get(f"centre_x[{s}]", math.nan), y_se=flat_se.get(f"centre_y[{s}]", math.nan),
+                        shift_x=sx, shift_y=sy, fitted=f"centre_x[{s}]" in flat))
+    return out
+
+
+def _trajectories(measured, flat, flat_se, speeds, starts) -> list:
+    """Per trajectory: its speed (fitted or the measured median) and start, with standard errors."""
+    out = []
+    for k, (m, v, start) in enumerate(zip(measured, speeds, starts)):
+        out.append(dict(name=m.name, source=m.source, speed=float(v), speed_se=flat_se.get(f"speed[{k}]", math.nan),
+                        speed_fitted=f"speed[{k}]" in flat, x0=float(start[0]), y0=float(start[1]),
+                        heading0=float(start[2]), x0_se=flat_se.get(f"x0[{k}]", math.nan),
+                        y0_se=flat_se.get(f"y0[{k}]", math.nan), heading0_se=flat_se.get(f"heading0[{k}]", math.nan)))
+    return out
 
 
 def _split(res, measured):

@@ -108,27 +108,38 @@ def _best_epsilon(samples, index, n_bins):
 @dataclasses.dataclass(frozen=True)
 class TurningLaw:
     """k(r) binned: bin centres ``r`` and ``edges`` (m), ``k`` (m/s^2; with
-    the imbalance removed when it was fitted), its spread ``k_std`` (standard
-    deviation of the samples' k in the bin, Fig. 3c's shading), ``count``;
-    and the imbalance ``epsilon`` with its standard error (block jackknife;
-    NaN when not fitted)."""
+    the imbalance removed when it was fitted), its spread ``k_spread``
+    (sample standard deviation of the samples' k in the bin, Fig. 3c's
+    shading: how much one sample scatters, not the error of k), ``count``;
+    and the imbalance ``epsilon`` with its standard error ``epsilon_se``
+    (block jackknife; NaN when not fitted). ``k_std`` and ``epsilon_err``
+    are the old names."""
 
     r: np.ndarray
     edges: np.ndarray
     k: np.ndarray
-    k_std: np.ndarray
+    k_spread: np.ndarray
     count: np.ndarray
     epsilon: float
-    epsilon_err: float
+    epsilon_se: float
     epsilon_note: str = ""    # why epsilon is NaN although it was to be fitted
+
+    @property
+    def k_std(self) -> np.ndarray:
+        return self.k_spread
+
+    @property
+    def epsilon_err(self) -> float:
+        return self.epsilon_se
 
     def as_dict(self) -> dict:
         def nums(a):
             return [None if not math.isfinite(v) else float(v) for v in a]
 
-        return dict(r=nums(self.r), k=nums(self.k), k_std=nums(self.k_std), count=[int(c) for c in self.count],
+        return dict(r=nums(self.r), k=nums(self.k), k_spread=nums(self.k_spread),
+                    count=[int(c) for c in self.count],
                     epsilon=None if not math.isfinite(self.epsilon) else self.epsilon,
-                    epsilon_err=None if not math.isfinite(self.epsilon_err) else self.epsilon_err,
+                    epsilon_se=None if not math.isfinite(self.epsilon_se) else self.epsilon_se,
                     epsilon_note=self.epsilon_note or None)
 
 
@@ -162,7 +173,7 @@ def turning_law(tracks_or_samples, edges: Optional[np.ndarray] = None, *, fit_im
     count = np.bincount(index[index >= 0], minlength=n_bins)
     enough = count >= min_count
     index = np.where((index >= 0) & enough[np.maximum(index, 0)], index, -1)
-    epsilon = epsilon_err = math.nan
+    epsilon = epsilon_se = math.nan
     note = ""
     if fit_imbalance and np.any(index >= 0):
         best = _best_epsilon(samples, index, n_bins)
@@ -171,7 +182,7 @@ def turning_law(tracks_or_samples, edges: Optional[np.ndarray] = None, *, fit_im
     if math.isfinite(epsilon):
         k, _ = _profile(samples, index, n_bins, epsilon)
         g = np.sin(samples.theta) + epsilon * np.cos(samples.theta)
-        epsilon_err = _jackknife(samples, index, n_bins, epsilon)
+        epsilon_se = _jackknife(samples, index, n_bins, epsilon)
     else:
         g = np.sin(samples.theta)
         ok = index >= 0
@@ -187,7 +198,7 @@ def turning_law(tracks_or_samples, edges: Optional[np.ndarray] = None, *, fit_im
         std = np.sqrt(np.maximum(square / count - mean**2, 0) * count / np.maximum(count - 1, 1))
     k = np.where(enough, k, np.nan)
     std = np.where(enough, std, np.nan)
-    return TurningLaw((edges[:-1] + edges[1:]) / 2, edges, k, std, count, epsilon, epsilon_err, note)
+    return TurningLaw((edges[:-1] + edges[1:]) / 2, edges, k, std, count, epsilon, epsilon_se, note)
 
 
 def _unidentified(samples, index, n_bins, epsilon) -> str:
