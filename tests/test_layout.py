@@ -19,7 +19,7 @@ PACKAGE = Path(rubbersheet.__file__).parent
 # Layer of each top-level subpackage (docs/architecture.md); a module may import
 # its own layer and those with a smaller number. The root's __init__ is layer 0.
 LAYERS = {"physics": 1, "engine": 2, "spacetime": 3, "analysis": 4, "io": 5,
-          "experiments": 6, "plot": 6, "sweep": 6, "report": 6, "cli": 7, "__main__": 8}
+          "experiments": 6, "plot": 6, "sweep": 6, "report": 6, "validation": 6, "cli": 7, "__main__": 8}
 
 
 def module_name(path: Path) -> str:

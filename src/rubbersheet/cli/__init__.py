@@ -13,14 +13,14 @@ import sys
 
 import typer
 
-from . import analysis, design, experiments, info, movie, report, simulate, spacetime, sweep
+from . import analysis, design, experiments, info, movie, report, simulate, spacetime, sweep, validate
 from .common import Command, Group, err, out
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, cls=Group,
                   context_settings={"help_option_names": ["-h", "--help"]},
                   help="Self-propelled vehicles on elastic membranes, and their spacetime.")
 
-COMMAND_MODULES = (info, simulate, report, analysis, spacetime, sweep, experiments, movie, design)
+COMMAND_MODULES = (info, simulate, report, validate, analysis, spacetime, sweep, experiments, movie, design)
 
 
 def _print_version(value: bool):

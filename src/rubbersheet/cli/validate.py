@@ -1,0 +1,107 @@
+"""``rubbersheet validate``: the paper's claims computed with a model, scored.
+
+Registered on the app by :mod:`rubbersheet.cli`. Thin: the claims, the
+models and the scoring are in :mod:`rubbersheet.validation`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ..io.citation import with_citation
+from .common import Commands, check_output_dir, err, out, reports_bad_input, run_progress
+
+command = Commands()
+
+
+def _ids(claims: Optional[str]):
+    return None if claims is None else [c.strip() for c in claims.split(",") if c.strip()]
+
+
+def _print_card(card: dict) -> None:
+    from rich.table import Table
+
+    table = Table(show_lines=False, highlight=False)
+    for header in ("claim", "paper", "model", "agrees"):
+        table.add_column(header, overflow="fold")
+    for row in card["claims"]:
+        mark = "[green]yes[/]" if row["agrees"] else "[red]no[/]"
+        table.add_row(row["id"] + ("" if row["held_out"] else " (training)"), row["paper_text"],
+                      row["model_text"], mark)
+    out.print(table)
+
+
+@command()
+@reports_bad_input
+def validate(
+    model: str = typer.Option("default", "--model", help="the model to score (see --list-models)"),
+    claims: Optional[str] = typer.Option(None, "--claims", help="comma-separated claim ids (default: all)"),
+    parameters: Optional[Path] = typer.Option(None, "--parameters",
+                                              help="a JSON file of calibrated parameters (rubbersheet calibrate)"),
+    output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
+    as_json: bool = typer.Option(False, "--json", help="print the scorecard as JSON on stdout, nothing else"),
+    list_models: bool = typer.Option(False, "--list-models", help="list the models and exit"),
+):
+    """Score the paper's claims (shipped as data) with a model: claim, paper, model, agrees."""
+    from .. import validation
+
+    if list_models:
+        for name, m in validation.MODELS.items():
+            out.print(f"{name}: {m.description}", highlight=False)
+        return
+    chosen = validation.model(model)
+    if parameters is not None:
+        chosen = chosen.with_parameters(validation.read_parameters(parameters), name=f"{model}+calibrated")
+    stem = f"validation-{chosen.name}"
+    check_output_dir(output, writes=(f"{stem}.png", f"{stem}.json"))
+    with run_progress(f"scoring the claims with the {chosen.name} model") as advance:
+        card = validation.validate(chosen, _ids(claims), progress=advance)
+    from ..io.files import atomic_path, save_figure
+    from ..plot.scorecard import scorecard_figure
+
+    png = save_figure(scorecard_figure(card), output / f"{stem}.png", dpi=130)
+    card = with_citation({**card, "files": {"figure": str(png), "json": str(output / f"{stem}.json")}})
+    with atomic_path(output / f"{stem}.json") as tmp:
+        Path(tmp).write_text(json.dumps(card, indent=1))
+    if as_json:
+        print(json.dumps(card))
+        return
+    _print_card(card)
+    out.print(validation.summary_line(card), highlight=False)
+    out.print(f"figure: {png}\nscorecard: {output / f'{stem}.json'}", highlight=False)
+
+
+@command()
+@reports_bad_input
+def calibrate(
+    model: str = typer.Option("default", "--model", help="the model whose parameters are fitted"),
+    output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
+    as_json: bool = typer.Option(False, "--json", help="print the result as JSON on stdout, nothing else"),
+):
+    """Fit the parameters the paper does not give to the training claims, each with its interval."""
+    from .. import validation
+    from ..io.files import atomic_path
+
+    chosen = validation.model(model)
+    path = output / f"calibration-{chosen.name}.json"
+    check_output_dir(output, writes=(path.name,))
+    with run_progress(f"calibrating the {chosen.name} model") as advance:
+        result = validation.calibrate(chosen, progress=advance)
+    result = with_citation({**result, "files": {"json": str(path)}})
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(json.dumps(result, indent=1))
+    if as_json:
+        print(json.dumps(result))
+        return
+    for fit in result["parameters"]:
+        if fit["status"] == "fitted":
+            lo, hi = fit["interval"]
+            out.print(f"{fit['key']} = {fit['value']:.4g} {fit['unit']} (agrees with {fit['claim']} for "
+                      f"{lo:.4g}-{hi:.4g}; physical range {fit['range'][0]:g}-{fit['range'][1]:g})", highlight=False)
+        else:
+            out.print(f"{fit['key']}: refused: {fit['reason']}", highlight=False)
+    out.print(f"parameters: {path} (rubbersheet validate --parameters {path})", highlight=False)

@@ -1,0 +1,15 @@
+"""The paper's claims as data, and the scorecard of a model against them
+(``rubbersheet validate``, ``rubbersheet calibrate``; docs/validation.md).
+
+- :func:`load_claims`: the claims table (claims.toml), each with its rule of agreement.
+- :data:`MODELS`, :class:`Model`: the slope model and car parameters scored.
+- :func:`validate`: every claim computed with a model: the scorecard.
+- :func:`calibrate`: the parameters the paper does not give, fitted to the training claims.
+"""
+
+from .calibrate import PARAMETERS, calibrate, read_parameters
+from .claims import APPROXIMATE, Claim, load_claims
+from .models import MODELS, Model, model
+from .scorecard import summary_line, validate
+
+__all__ = ["PARAMETERS", "calibrate", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS", "Model", "model", "summary_line", "validate"]

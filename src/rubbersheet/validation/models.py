@@ -1,0 +1,96 @@
+"""The models that `rubbersheet validate` scores: a slope model and the cars'
+parameters, with any calibrated values on top (docs/validation.md).
+
+A :class:`Model` builds the sheets and cars every measure uses, so one model
+reaches every claim the same way: the single-car measures through
+:meth:`Model.sheet` and :meth:`Model.car`, the two-car experiments through
+:meth:`Model.scenario_text`, which adds the same overrides to the preset
+scenarios' vehicle tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+from ..physics.membrane import SLOPE_MODELS, Membrane
+from ..physics.vehicle import VEHICLE_PRESETS, Vehicle
+
+
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """One model of the car and the sheet.
+
+    Parameters
+    ----------
+    name : str
+        What the scorecard calls it.
+    slope : str
+        The membrane's slope model (docs/membrane.md).
+    parameters : tuple of (str, float)
+        Overrides ``"CAR.FIELD"`` (a vehicle preset and one of its fields, SI
+        units), e.g. ``("paper-light.com_offset", 0.005)``.
+    description : str
+    """
+
+    name: str
+    slope: str = "tilt"
+    parameters: tuple = ()
+    description: str = ""
+
+    def __post_init__(self):
+        if self.slope not in SLOPE_MODELS:
+            raise ValueError(f"slope = {self.slope!r} is not allowed: choose one of {', '.join(SLOPE_MODELS)}")
+        for key, _ in self.parameters:
+            car, _, field = key.partition(".")
+            fields = {f.name for f in dataclasses.fields(Vehicle)}
+            if car not in VEHICLE_PRESETS or field not in fields:
+                raise ValueError(f"parameter = {key!r} is not allowed: write CAR.FIELD with CAR one of "
+                                 f"{', '.join(VEHICLE_PRESETS)} and FIELD one of {', '.join(sorted(fields))}")
+
+    def overrides(self, car: str) -> dict:
+        """The fields this model sets on the vehicle preset ``car``."""
+        return {key.partition(".")[2]: value for key, value in self.parameters if key.partition(".")[0] == car}
+
+    def sheet(self, preset: str) -> Membrane:
+        return Membrane.preset(preset, slope=self.slope)
+
+    def car(self, preset: str, **fields) -> Vehicle:
+        """The vehicle preset with this model's overrides, then ``fields``."""
+        return Vehicle.preset(preset, **{**self.overrides(preset), **fields})
+
+    def with_parameters(self, values: dict, name: str | None = None) -> "Model":
+        merged = {**dict(self.parameters), **values}
+        return dataclasses.replace(self, name=name or self.name, parameters=tuple(sorted(merged.items())))
+
+    def scenario_text(self, text: str) -> str:
+        """A scenario's TOML with this model's slope and overrides: each
+        ``[[vehicle]]`` table naming a preset gets the fields it does not set
+        itself, and the ``[membrane]`` table the slope model."""
+        text = re.sub(r'(?m)^slope = "[^"]*"$', f'slope = "{self.slope}"', text)
+        tables = re.split(r"(?m)^(?=\[)", text)
+        out = []
+        for table in tables:
+            match = re.search(r'(?m)^preset = "([^"]+)"$', table)
+            if table.startswith("[[") and match:
+                present = set(re.findall(r"(?m)^(\w+) = ", table))
+                extra = "".join(f"{field} = {value!r}\n" for field, value in self.overrides(match.group(1)).items()
+                                if field not in present)
+                table = table[:match.end() + 1] + extra + table[match.end() + 1:]
+            out.append(table)
+        return "".join(out)
+
+
+MODELS = {
+    "default": Model("default", "tilt", description="rubbersheet's default: the tilt of the loaded sheet under "
+                     "the car (its own dent counted once), constant speed"),
+    "height-profile": Model("height-profile", "height-profile",
+                            description="the gradient of the car's height z_i(r_i) on the exact annulus"),
+}
+
+
+def model(name: str) -> Model:
+    """The named model (see :data:`MODELS`)."""
+    if name not in MODELS:
+        raise ValueError(f"model = {name!r} is not allowed: choose one of {', '.join(MODELS)}")
+    return MODELS[name]
