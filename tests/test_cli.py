@@ -123,7 +123,7 @@ def test_membrane_command(tmp_path):
 def test_membrane_command_shows_the_tilt_or_the_height_profile(tmp_path):
     """The table's slope is the tilt under the car (default) or, with --slope
     height-profile, the gradient of its height profile (paper-D13.9, r = 0.6 m:
-    Membrane.vehicle_slopes and vehicle_height_gradients)."""
+    Membrane.vehicle_tilt_gradients and vehicle_height_gradients)."""
     car = ["--vehicle", "0.6,0,0.165,0.05"]
     tilt = runner.invoke(app, ["membrane", *car, "-o", str(tmp_path / "a")])
     profile = runner.invoke(app, ["membrane", *car, "--slope", "height-profile", "-o", str(tmp_path / "b")])

@@ -174,7 +174,7 @@ def test_plane_under_a_car_is_the_closed_form_tilt(preset, positions):
     key = tuple(map(tuple, positions))
     coarse, fine = fem_tilts(preset, key, 0.08), fem_tilts(preset, key, 0.04)
     discretisation = np.max(np.abs(coarse - fine))
-    tilt = membrane.vehicle_slopes(positions, 0.165, 0.05)
+    tilt = membrane.vehicle_tilt_gradients(positions, 0.165, 0.05)
     profile = membrane.vehicle_height_gradients(positions, 0.165, 0.05)
     assert np.max(np.abs(fine - tilt)) <= discretisation
     assert np.max(np.abs(fine - profile)) >= 100 * discretisation

@@ -46,7 +46,7 @@ def cloud(sheet, n, radius, seed):
 
 def coupling_of(sheet, pos, masses, radius):
     """U_i and grad U_i from the checked API (greens.coupled_heights minus the lone terms)."""
-    z, g = sheet.vehicle_heights(pos, masses, radius), sheet.vehicle_slopes(pos, masses, radius)
+    z, g = sheet.vehicle_heights(pos, masses, radius), sheet.vehicle_tilt_gradients(pos, masses, radius)
     lone = [greens.lone_height(x, y, m, radius, sheet.sheet) for (x, y), m in zip(pos, masses)]
     k = 1 / (2 * math.pi * sheet.areal_density * sheet.lam)
     u = (z - np.array([v[0] for v in lone])) / k
@@ -135,7 +135,7 @@ def test_engine_kernels_agree_and_the_method_switches_by_n():
     a, b = np.empty((n, 2)), np.empty((n, 2))
     coupling.direct_slopes(0.0, y, run, sheet.sheet, a)
     coupling.fmm_slopes(0.0, y, run, sheet.sheet, b)
-    ref = sheet.vehicle_slopes(pos, m, 0.002)  # the engine drives by the membrane's slope model
+    ref = sheet.vehicle_tilt_gradients(pos, m, 0.002)  # the engine drives by the membrane's slope model
     assert np.abs(a - ref).max() / np.abs(ref).max() < 1e-12
     assert np.abs(b - ref).max() / np.abs(ref).max() < 1e-8
     z, g = np.empty(n), np.empty((n, 2))

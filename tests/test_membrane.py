@@ -195,15 +195,25 @@ def surface_gradient(membrane, point, positions, masses, radii, h=1e-6):
 
 
 @pytest.mark.parametrize("membrane", TILT_SHEETS)
-def test_vehicle_slopes_are_the_gradient_of_the_sheet_under_each_car(membrane):
+def test_vehicle_tilt_gradients_are_the_gradient_of_the_sheet_under_each_car(membrane):
     """The tilt model's slope is the gradient of the loaded surface Z at the
     car's centre (finite differences of Membrane.height, an independent
     evaluation through field_height)."""
     positions, masses, radii = SWARM
-    tilt = membrane.vehicle_slopes(positions, masses, radii)
+    tilt = membrane.vehicle_tilt_gradients(positions, masses, radii)
     for i, point in enumerate(positions):
         fd = surface_gradient(membrane, point, positions, masses, radii)
         np.testing.assert_allclose(tilt[i], fd, rtol=1e-7, atol=1e-9)
+
+
+def test_vehicle_slopes_is_a_deprecated_alias_of_vehicle_tilt_gradients():
+    """The old name still answers for one release, with a DeprecationWarning
+    that names the new one, and returns the same arrays."""
+    positions, masses, radii = SWARM
+    sheet = Membrane.preset("paper-D13.9")
+    with pytest.warns(DeprecationWarning, match="vehicle_tilt_gradients"):
+        old = sheet.vehicle_slopes(positions, masses, radii)
+    np.testing.assert_array_equal(old, sheet.vehicle_tilt_gradients(positions, masses, radii))
 
 
 @pytest.mark.parametrize("membrane", TILT_SHEETS)
@@ -214,9 +224,9 @@ def test_the_models_differ_by_half_the_self_image_term(membrane):
     as the FD gradient of Z loaded by the others only)."""
     positions, masses, radii = SWARM
     profile = membrane.vehicle_height_gradients(positions, masses, radii)
-    tilt = membrane.vehicle_slopes(positions, masses, radii)
+    tilt = membrane.vehicle_tilt_gradients(positions, masses, radii)
     paper = membrane.replace(slope="height-profile")
-    np.testing.assert_array_equal(paper.vehicle_slopes(positions, masses, radii), profile)
+    np.testing.assert_array_equal(paper.vehicle_tilt_gradients(positions, masses, radii), profile)
     np.testing.assert_array_equal(paper.vehicle_heights(positions, masses, radii),
                                   membrane.vehicle_heights(positions, masses, radii))
     for i, point in enumerate(positions):

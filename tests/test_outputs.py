@@ -369,7 +369,7 @@ def test_motive_bodies_of_coupled_cars_lean_down_the_loaded_sheet(tmp_path):
     sheet = Membrane.preset("paper-D13.9")
     k = 40
     positions = np.column_stack([ds.x.values[k], ds.y.values[k]])
-    np.testing.assert_allclose(slopes[k], sheet.vehicle_slopes(positions, [0.165, 0.045], [0.05, 0.04]),
+    np.testing.assert_allclose(slopes[k], sheet.vehicle_tilt_gradients(positions, [0.165, 0.045], [0.05, 0.04]),
                                atol=1e-14)
     q = body_quaternions(ds.heading.values, ds.tilt.values, ds.x.values, ds.y.values, slopes)
     up = (TO_Y_UP.T @ Rotation.from_quat(q.reshape(-1, 4)).as_matrix() @ TO_Y_UP)[:, :, 2].reshape(q.shape[:2] + (3,))

@@ -78,7 +78,7 @@ def membrane(
         table.add_column(column, justify="right")
     if vehicles:
         z = sheet.vehicle_heights(positions, masses, radii)
-        grad = sheet.vehicle_slopes(positions, masses, radii)
+        grad = sheet.vehicle_tilt_gradients(positions, masses, radii)
         for k, ((x, y, m, a), zk, g) in enumerate(zip(vehicles, z, grad)):
             tilt = math.degrees(math.atan(math.hypot(*g)))
             table.add_row(str(k), f"{x:.4f}", f"{y:.4f}", f"{m:.4f}", f"{a:.4f}", f"{zk:.6f}",

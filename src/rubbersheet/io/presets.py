@@ -150,8 +150,8 @@ def matched_gamma0(slope: str = "tilt") -> float:
     lead = Vehicle.preset("paper-heavy", mass=CONTROLLED_MASS)
     trail = Vehicle.preset("paper-heavy", mass=TRAILING_MASS)
     phi = math.radians(CONTROLLER_AZIMUTH)
-    grad = sheet.vehicle_slopes([(0.6 * math.cos(phi), 0.6 * math.sin(phi)), (0.4, 0.0)],
-                                          [lead.mass, trail.mass], [lead.radius, trail.radius])
+    grad = sheet.vehicle_tilt_gradients([(0.6 * math.cos(phi), 0.6 * math.sin(phi)), (0.4, 0.0)],
+                                        [lead.mass, trail.mass], [lead.radius, trail.radius])
     return math.degrees(math.atan(math.hypot(*grad[0])))
 
 

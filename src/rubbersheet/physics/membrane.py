@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 
@@ -256,20 +257,34 @@ class Membrane:
         p, m, a = self.check_vehicles(positions, masses, radii)
         return greens.coupled_heights(p, m, a, self._sheets["height-profile"])[1]
 
-    def vehicle_slopes(self, positions, masses, radii):
-        """The slope (dimensionless), shape (N, 2), that turns each vehicle in
-        this membrane's ``slope`` model: for "tilt" (default) the gradient of
+    def vehicle_tilt_gradients(self, positions, masses, radii):
+        """The gradient (dimensionless), shape (N, 2), of the surface that
+        tilts each vehicle in this membrane's ``slope`` model; the tilt angle
+        (rad) is ``atan |gradient|``. For "tilt" (default) the gradient of
         the plane under vehicle i, ``grad Z_bare + sum_{j != i} k_j grad_1 G(x_i, x_j)
         + k_i grad_1 H(x_i, x_i)`` (``k = m / (sigma lam)``), which differs from
         :meth:`vehicle_height_gradients` by ``-k_i grad_1 H(x_i, x_i)``, half of
         the self-image term ``k_i d/dx_i H(x_i, x_i)`` (docs/membrane.md); for
-        "height-profile" the same as :meth:`vehicle_height_gradients`. The
-        tilt angle is ``atan |slope|``."""
+        "height-profile" the same as :meth:`vehicle_height_gradients`.
+
+        Parameters
+        ----------
+        positions : array (N, 2), m
+        masses, radii : array (N,) or scalar, kg and m
+        """
         p, m, a = self.check_vehicles(positions, masses, radii)
         return greens.coupled_heights(p, m, a, self._sheet)[1]
 
+    def vehicle_slopes(self, positions, masses, radii):
+        """Deprecated name of :meth:`vehicle_tilt_gradients` (it returns a
+        gradient vector, not a slope angle); goes in the next release."""
+        warnings.warn("Membrane.vehicle_slopes is deprecated: use Membrane.vehicle_tilt_gradients "
+                      "(the same gradient vectors); the old name goes in the next release",
+                      DeprecationWarning, stacklevel=2)
+        return self.vehicle_tilt_gradients(positions, masses, radii)
+
     def lone_vehicle_heights(self, points, mass, radius):
-        """Height (m) and slope (N, 2, as :meth:`vehicle_slopes`) of one vehicle
+        """Height (m) and tilt gradient (N, 2, as :meth:`vehicle_tilt_gradients`) of one vehicle
         placed alone at each of many query points (N, 2): the field the
         vehicle steers by."""
         points = np.array(points, dtype=float, ndmin=2)
