@@ -104,11 +104,72 @@ def _sample_loop(observe):
     return observe_samples
 
 
+FULL_TURN = 2 * math.pi  # rad: initial_state refuses angles beyond one turn (degrees given as radians)
+
+
 def initial_state(r0: float, phi0: float, heading0: float) -> tuple[float, float, float]:
-    """(x, y, psi) from polar start: radius r0 (m), azimuth phi0 (rad), heading0
-    (rad) from the outward radial direction to the velocity, counter-clockwise
-    positive (+pi/2: moving counter-clockwise; pi: straight at the centre)."""
+    """(x (m), y (m), psi (rad)) from a polar start: radius r0 (m), azimuth phi0
+    (rad), heading0 (rad) from the outward radial direction to the velocity,
+    counter-clockwise positive (+pi/2: moving counter-clockwise; pi: straight
+    at the centre). For starts in degrees, or many at once, see :func:`polar_starts`.
+
+    Raises ValueError for an angle beyond one turn (|angle| > 2 pi): 90 meant
+    as degrees is 14 turns in radians.
+
+    >>> initial_state(0.8, 0.0, math.pi / 2)
+    (0.8, 0.0, 1.5707963267948966)
+    """
+    for name, value in (("phi0", phi0), ("heading0", heading0)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} = {value!r} is not allowed: must be finite (rad)")
+        if abs(value) > FULL_TURN * (1 + 1e-12):
+            raise ValueError(f"{name} = {value!r} is not allowed: initial_state takes radians, |{name}| <= 2 pi; "
+                             f"for degrees pass {name}_deg={value!r} to polar_starts (or rubbersheet.simulate), "
+                             f"or math.radians({value!r})")
     return r0 * math.cos(phi0), r0 * math.sin(phi0), phi0 + heading0
+
+
+def polar_starts(r0, phi0_deg=0.0, heading0_deg=90.0) -> np.ndarray:
+    """Initial states (N, 3): x (m), y (m), psi (rad, lab frame), from polar
+    starts given in degrees, as scenario files give them.
+
+    Parameters
+    ----------
+    r0 : float or array (N,)
+        Start radius (m), > 0.
+    phi0_deg : float or array (N,)
+        Start azimuth (degrees).
+    heading0_deg : float or array (N,)
+        Heading from the outward radial direction to the velocity (degrees,
+        counter-clockwise positive): 90 (default) moves counter-clockwise,
+        -90 clockwise, 180 straight at the centre.
+
+    The three broadcast against each other (numpy rules); N is the broadcast
+    length (1 for scalars). Raises ValueError naming the parameter for a
+    value that is not finite, or r0 <= 0.
+
+    >>> polar_starts([0.6, 0.8], heading0_deg=90.0).round(6).tolist()
+    [[0.6, 0.0, 1.570796], [0.8, 0.0, 1.570796]]
+    """
+    arrays = {}
+    for name, value in (("r0", r0), ("phi0_deg", phi0_deg), ("heading0_deg", heading0_deg)):
+        try:
+            a = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} = {value!r} is not allowed: must be a number or an array of numbers") from None
+        if a.ndim > 1 or not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} = {value!r} is not allowed: must be finite, a number or a 1-D array")
+        arrays[name] = a
+    if np.any(arrays["r0"] <= 0):
+        raise ValueError(f"r0 = {r0!r} is not allowed: start radii must be > 0 (m)")
+    try:
+        r, phi_deg, heading_deg = np.broadcast_arrays(*arrays.values())
+    except ValueError:
+        raise ValueError("r0, phi0_deg, heading0_deg have lengths "
+                         f"{[a.size for a in arrays.values()]}: give arrays of one length N, or scalars") from None
+    phi = np.radians(np.atleast_1d(phi_deg))
+    r = np.atleast_1d(r)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), phi + np.radians(np.atleast_1d(heading_deg))])
 
 
 def common_speed_kernel(laws: Sequence[SpeedLaw]):
@@ -186,7 +247,8 @@ class Run:
     how often some gap closed to zero (contacts that did not stop the run
     included, when ``"contact"`` is not in ``stop_on``; -1: not watched, for
     more than ``swarm.APSIDES_MAX`` vehicles whose contacts neither stop nor
-    join).
+    join). :meth:`apsides_table` gives one vehicle's apsides with named
+    columns.
     """
 
     times: np.ndarray
@@ -201,6 +263,22 @@ class Run:
     groups: np.ndarray = None
     coupling: str = "per-vehicle"
     contact_events: int = 0
+
+    def apsides_table(self, vehicle: int = 0):
+        """The apsides of vehicle ``vehicle`` (index) as a pandas DataFrame:
+        ``t`` (s), ``r`` (m), ``phi`` (rad, azimuth), ``kind`` (``"peri"`` or
+        ``"apo"``), ``sense`` (``"ccw"`` or ``"cw"``: the orbit's sense at the
+        apsis); one row per apsis, as the rows of ``apsides[vehicle]``
+        (columns t, r, phi, kind +1/-1, sense +1/-1)."""
+        import pandas as pd
+
+        if not -len(self.apsides) <= vehicle < len(self.apsides):
+            raise ValueError(f"vehicle = {vehicle!r} is not allowed: the run has {len(self.apsides)} "
+                             f"vehicle(s) with apsides, 0 .. {len(self.apsides) - 1}")
+        a = np.asarray(self.apsides[vehicle], dtype=float).reshape(-1, 5)
+        return pd.DataFrame({"t": a[:, 0], "r": a[:, 1], "phi": a[:, 2],
+                             "kind": np.where(a[:, 3] > 0, "peri", "apo"),
+                             "sense": np.where(a[:, 4] > 0, "ccw", "cw")})
 
 
 def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, speeds=None,

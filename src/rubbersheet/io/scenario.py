@@ -8,6 +8,7 @@ See docs/scenario.md for the schema.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import re
 import tomllib
@@ -43,6 +44,24 @@ stop_on = ["cap", "frame", "contact"]
 """
 
 
+def did_you_mean(name, choices, prefix: str = "") -> str:
+    """`` (did you mean 'NEAR'?)`` for the valid name nearest to a misspelled
+    ``name`` (difflib's ratio >= 0.6), ``prefix`` before it; ``""`` if none is near."""
+    near = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1)
+    return f" (did you mean {prefix + near[0]!r}?)" if near else ""
+
+
+class OneOf:
+    """The check of a key whose value is one of a few names: callable as the
+    other checks are, and it knows the names, for :func:`did_you_mean`."""
+
+    def __init__(self, choices):
+        self.choices = tuple(choices)
+
+    def __call__(self, value) -> bool:
+        return value in self.choices
+
+
 class ScenarioError(ValueError):
     """A scenario value that is not allowed."""
 
@@ -68,19 +87,19 @@ SPEED = _within(1e-4, 100.0, "m/s")
 MASS = _within(1e-6, 1e3, "kg")
 # key: (types, check, what is allowed)
 MEMBRANE_KEYS = {
-    "preset": (str, lambda v: v in MEMBRANE_PRESETS, f"one of {list(MEMBRANE_PRESETS)}"),
+    "preset": (str, OneOf(MEMBRANE_PRESETS), f"one of {list(MEMBRANE_PRESETS)}"),
     "radius": (NUMBER, *LENGTH),
     "lam": (NUMBER, *_within(1e-3, 1e6, "m")),
     "areal_density": (NUMBER, *_within(1e-4, 1e3, "kg/m^2")),
     "cap_radius": (NUMBER, *_within(0.0, 100.0, "m")),
     "depression": (NUMBER, *_within(0.0, 10.0, "m")),
-    "green": (str, lambda v: v in ("exact", "disc"), "'exact' or 'disc' (the paper's model)"),
-    "slope": (str, lambda v: v in ("tilt", "height-profile"),
+    "green": (str, OneOf(("exact", "disc")), "'exact' or 'disc' (the paper's model)"),
+    "slope": (str, OneOf(("tilt", "height-profile")),
               "'tilt' (the slope of the sheet under the vehicle) or 'height-profile' (the paper's model)"),
 }
 VEHICLE_KEYS = {
     "name": (str, lambda v: v != "", "a non-empty string"),
-    "preset": (str, lambda v: v in VEHICLE_PRESETS, f"one of {list(VEHICLE_PRESETS)}"),
+    "preset": (str, OneOf(VEHICLE_PRESETS), f"one of {list(VEHICLE_PRESETS)}"),
     "mass": (NUMBER, *MASS),
     "radius": (NUMBER, *_within(1e-4, 10.0, "m")),
     "com_offset": (NUMBER, *_within(0.0, 10.0, "m")),
@@ -103,7 +122,7 @@ NOISE_KEYS = {  # engine.noise.Noise; docs/scenario.md
 NUMBERS = (list, lambda v: len(v) >= 2 and all(isinstance(x, NUMBER) and not isinstance(x, bool)
                                                 and math.isfinite(x) for x in v), "a list of at least two numbers")
 CONTROLLER_KEYS = {
-    "kind": (str, lambda v: v in ("tilt", "constant", "table"), "'tilt', 'constant' or 'table'"),
+    "kind": (str, OneOf(("tilt", "constant", "table")), "'tilt', 'constant' or 'table'"),
     "gain": (NUMBER, lambda v: 0 <= v <= 100, "a number in [0, 100]"),
     "v0": (NUMBER, *SPEED),
     "gamma0": (NUMBER, lambda v: 0 < v < 90, "a number in (0, 90) (degrees)"),
@@ -121,11 +140,11 @@ RUN_KEYS = {
     "coupled": (bool, _any, "true or false"),
     "stop_on": (list, lambda v: all(s in ("cap", "frame", "contact") for s in v),
                 "a list of 'cap', 'frame', 'contact'"),
-    "contact": (str, lambda v: v in ("stop", "cohere"),
+    "contact": (str, OneOf(("stop", "cohere")),
                 "'stop' (contact is an event; it ends the run if in stop_on) or 'cohere' "
                 "(touching vehicles go on as one rigid group)"),
-    "coupling": (str, lambda v: v in ("auto", "direct", "fmm"), "'auto', 'direct' or 'fmm'"),
-    "integrator": (str, lambda v: v in ("auto", "dopri5", "dop853"),
+    "coupling": (str, OneOf(("auto", "direct", "fmm")), "'auto', 'direct' or 'fmm'"),
+    "integrator": (str, OneOf(("auto", "dopri5", "dop853")),
                    "'auto' (the cheaper at rtol: DOP853 for rtol <= 1e-7), 'dopri5' or 'dop853'"),
     "seed": (int, lambda v: v >= 0, "an integer >= 0 (the noise's random seed)"),
     "trials": (int, lambda v: 1 <= v <= 100_000, "an integer in [1, 100000]"),
@@ -147,7 +166,7 @@ SWARM_KEYS = {
               f"{SPEED[1]} or 'circular' (each vehicle at its circular-orbit speed)"),
     "r_min": VEHICLE_KEYS["r0"],
     "r_max": VEHICLE_KEYS["r0"],
-    "arrangement": (str, lambda v: v in ("random", "rings"), "'random' or 'rings'"),
+    "arrangement": (str, OneOf(("random", "rings")), "'random' or 'rings'"),
     "seed": (int, lambda v: 0 <= v < 2**32, "an integer in [0, 2^32)"),
     "heading0": VEHICLE_KEYS["heading0"],
 }
@@ -191,17 +210,26 @@ class Scenario:
         return self.trials > 1 or any(not v.noise.is_zero for v in self.vehicles)
 
 
+def angle_radians(degrees: float) -> float:
+    """A file's angle (degrees, within ANGLE's +-3600) in radians, reduced
+    into [-180, 180] degrees when it lies beyond one turn, so that it passes
+    engine.simulate.initial_state (which refuses more than one turn, the mark
+    of degrees given as radians); angles within one turn are kept as given."""
+    return math.radians(degrees if abs(degrees) <= 360.0 else math.remainder(degrees, 360.0))
+
+
 def _checked(table: dict, keys: dict, where: str, source: str) -> dict:
     if not isinstance(table, dict):
         raise ScenarioError(f"{source}: {where} = {table!r} is not allowed: must be a table")
     for key, value in table.items():
         if key not in keys:
             raise ScenarioError(f"{source}: unknown key {where}.{key} (= {value!r}): allowed keys are "
-                                f"{', '.join(keys)}")
+                                f"{', '.join(keys)}" + did_you_mean(key, keys, f"{where}."))
         types, check, allowed = keys[key]
         bad_type = not isinstance(value, types) or (types is not bool and isinstance(value, bool))
         if bad_type or (isinstance(value, float) and not math.isfinite(value)) or not check(value):
-            raise ScenarioError(f"{source}: {where}.{key} = {value!r} is not allowed: must be {allowed}")
+            hint = did_you_mean(value, check.choices) if isinstance(check, OneOf) and isinstance(value, str) else ""
+            raise ScenarioError(f"{source}: {where}.{key} = {value!r} is not allowed: must be {allowed}{hint}")
     return table
 
 
@@ -293,8 +321,8 @@ def _vehicle(table: dict, k: int, source: str) -> VehicleSetup:
         vehicle = Vehicle(**mech)
     return VehicleSetup(name=table.get("name", f"vehicle{k}"), vehicle=vehicle,
                         speed=_speed_law(table, where, source), r0=float(_required(table, "r0", where, source)),
-                        phi0=math.radians(table.get("phi0", 0.0)),
-                        heading0=math.radians(table.get("heading0", 90.0)),
+                        phi0=angle_radians(table.get("phi0", 0.0)),
+                        heading0=angle_radians(table.get("heading0", 90.0)),
                         noise=Noise(**_checked(table.get("noise", {}), NOISE_KEYS, f"{where}.noise", source)))
 
 
@@ -317,7 +345,7 @@ def from_document(doc: dict, source: str = "<scenario>", text: str = "") -> Scen
     for key in doc:
         if key not in ("membrane", "vehicle", "run", "swarm"):
             raise ScenarioError(f"{source}: unknown key {key} (= {doc[key]!r}): allowed tables are "
-                                "membrane, vehicle, swarm, run")
+                                "membrane, vehicle, swarm, run" + did_you_mean(key, ("membrane", "vehicle", "swarm", "run")))
     membrane = _membrane(_required(doc, "membrane", "scenario", source), source)
     tables = doc.get("vehicle", [])
     if "swarm" not in doc:
@@ -390,7 +418,7 @@ def _swarm(table: dict, membrane: Membrane, listed, duration: float, sample_rate
                                           int(table.get("seed", 0)))
     except ValueError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
-    heading0 = math.radians(table.get("heading0", 90.0))
+    heading0 = angle_radians(table.get("heading0", 90.0))
     v = _required(table, "speed", "swarm", source)
     if v == "circular":
         if not coupled:
