@@ -258,9 +258,11 @@ def preset_text(name: str) -> str:
         m = pattern.fullmatch(name)
         if m:
             return build(m)
+    from .scenario import did_you_mean
+
     raise ValueError(f"preset = {name!r} is not allowed: choose one of {', '.join(FAMILIES)} "
                      f"(for example {', '.join(preset_names()[::4])}); "
-                     "rubbersheet simulate --list-presets lists them")
+                     "rubbersheet simulate --list-presets lists them" + did_you_mean(name, preset_names()))
 
 
 def load_preset(name: str):

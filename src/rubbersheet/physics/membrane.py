@@ -10,6 +10,7 @@ masses in kilograms.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import warnings
 
@@ -126,7 +127,9 @@ class Membrane:
         (cap of 5 cm pushed to D = 5.3 ... 17 cm) and ``paper-flat`` (no cap).
         """
         if name not in PRESETS:
-            raise ValueError(f"preset = {name!r} is not allowed: choose one of {', '.join(PRESETS)}")
+            near = difflib.get_close_matches(str(name), PRESETS, n=1)
+            raise ValueError(f"preset = {name!r} is not allowed: choose one of {', '.join(PRESETS)}"
+                             + (f" (did you mean {near[0]!r}?)" if near else ""))
         unknown = set(overrides) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
             raise ValueError(f"unknown membrane parameter(s) {sorted(unknown)}: "

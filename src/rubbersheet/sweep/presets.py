@@ -15,6 +15,7 @@ import dataclasses
 import numpy as np
 
 from ..io.presets import TRAILING_MASS, cohesion_vehicles, controller_vehicles, vehicle_table
+from ..io.scenario import did_you_mean
 from .spec import Sweep, SweepError, parse_sweep
 
 HEAVY_MASS = TRAILING_MASS  # kg, the trailing car of the two-vehicle experiments
@@ -226,5 +227,5 @@ PRESETS = {p.name: p for p in (
 def preset(name: str) -> Preset:
     if name not in PRESETS:
         raise SweepError(f"--preset = {name!r} is not allowed: choose one of {', '.join(PRESETS)} "
-                         "(rubbersheet sweep --list-presets)")
+                         "(rubbersheet sweep --list-presets)" + did_you_mean(name, PRESETS))
     return PRESETS[name]

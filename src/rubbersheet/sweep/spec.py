@@ -31,7 +31,7 @@ from pathlib import Path
 
 from ..io.files import read_text
 from ..io.scenario import (CONTROLLER_KEYS, MEMBRANE_KEYS, NOISE_KEYS, RUN_KEYS, VEHICLE_KEYS, Scenario,
-                           ScenarioError, check_start, from_document, read_toml,
+                           ScenarioError, check_start, did_you_mean, from_document, read_toml,
                            resolve_files)
 
 #: Sweeps with more runs than this need ``--yes`` (``yes=True``).
@@ -270,7 +270,14 @@ def _axis_path(key: str, n_vehicles: int, source: str) -> tuple:
                + "); vehicle.<k>.controller.<key> (" + ", ".join(CONTROLLER_KEYS)
                + "); vehicle.<k>.noise.<key> (" + ", ".join(NOISE_KEYS) + "); run.<key> ("
                + ", ".join(k for k in RUN_KEYS if k != "stop_on") + ")")
-    unknown = SweepError(f"{source}: axes: unknown key {key!r}: allowed keys are {allowed}")
+    candidates = ([f"membrane.{k}" for k in MEMBRANE_KEYS]
+                  + [f"run.{k}" for k in RUN_KEYS if k != "stop_on"]
+                  + [f"vehicle.{i}.{k}" for i in range(n_vehicles) for k in VEHICLE_KEYS
+                     if k not in ("name", "controller", "noise")]
+                  + [f"vehicle.{i}.controller.{k}" for i in range(n_vehicles) for k in CONTROLLER_KEYS]
+                  + [f"vehicle.{i}.noise.{k}" for i in range(n_vehicles) for k in NOISE_KEYS])
+    unknown = SweepError(f"{source}: axes: unknown key {key!r}: allowed keys are {allowed}"
+                         + did_you_mean(key, candidates))
     if parts[0] == "membrane" and len(parts) == 2 and parts[1] in MEMBRANE_KEYS:
         return ("membrane", parts[1])
     if parts[0] == "run" and len(parts) == 2 and parts[1] in RUN_KEYS and parts[1] != "stop_on":
@@ -376,7 +383,8 @@ def _separation_times(table, base: dict, axes: tuple, n_vehicles: int, source: s
         raise SweepError(f"{source}: measure = {table!r} is not allowed: must be a table")
     for key in table:
         if key not in MEASURE_KEYS:
-            raise SweepError(f"{source}: unknown key measure.{key}: allowed keys are {', '.join(MEASURE_KEYS)}")
+            raise SweepError(f"{source}: unknown key measure.{key}: allowed keys are {', '.join(MEASURE_KEYS)}"
+                             + did_you_mean(key, MEASURE_KEYS, "measure."))
     times = table.get("separation_times", [])
     where = f"{source}: measure.separation_times"
     if not isinstance(times, list) or not all(_number(t) and math.isfinite(t) and t >= 0 for t in times):
@@ -416,7 +424,7 @@ def parse_sweep(text: str, source: str = "<sweep>", base_dir=None) -> Sweep:
     for key in doc:
         if key not in TOP_KEYS:
             raise SweepError(f"{source}: unknown key {key} (= {doc[key]!r}): allowed keys are "
-                             f"{', '.join(TOP_KEYS)}")
+                             f"{', '.join(TOP_KEYS)}" + did_you_mean(key, TOP_KEYS))
     title = doc.get("title", "")
     if not isinstance(title, str):
         raise SweepError(f"{source}: title = {title!r} is not allowed: must be a string")
