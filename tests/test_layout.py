@@ -19,7 +19,7 @@ PACKAGE = Path(rubbersheet.__file__).parent
 # Layer of each top-level subpackage (docs/architecture.md); a module may import
 # its own layer and those with a smaller number. The root's __init__ is layer 0.
 LAYERS = {"physics": 1, "engine": 2, "spacetime": 3, "analysis": 4, "io": 5,
-          "experiments": 6, "plot": 6, "sweep": 6, "report": 6, "cli": 7, "__main__": 8}
+          "experiments": 6, "plot": 6, "sweep": 6, "report": 6, "api": 6, "cli": 7, "__main__": 8}
 
 
 def module_name(path: Path) -> str:
@@ -73,7 +73,7 @@ def test_root_holds_only_packages():
 def test_no_module_imports_a_layer_below_its_own(path):
     name = module_name(path)
     if name == "rubbersheet":
-        return  # the root re-exports Membrane and maps the moved names
+        return  # the root re-exports the API's names (lazily) and maps the moved names
     upward = sorted(m for m in imports(path, top_level_only=False) if layer(m) > layer(name))
     assert upward == [], f"{name} (layer {layer(name)}) imports {upward}"
 

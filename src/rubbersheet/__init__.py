@@ -15,17 +15,40 @@ import importlib.util
 import sys
 import warnings
 
-__all__ = ["Membrane", "__version__"]
+# The names ``import rubbersheet as rs`` offers, each loaded on first use
+# (module-level __getattr__): importing the package stays cheap, and the
+# CLI's start-up (``--help``) imports neither numba nor xarray.
+_LAZY = {
+    "Membrane": ("rubbersheet.physics.membrane", "Membrane"),
+    "Vehicle": ("rubbersheet.physics.vehicle", "Vehicle"),
+    "Run": ("rubbersheet.api", "Run"),
+    "TrackAnalysis": ("rubbersheet.api", "TrackAnalysis"),
+    "analyze": ("rubbersheet.api", "analyze"),
+    "load_scenario": ("rubbersheet.api", "load_scenario"),
+    "polar_starts": ("rubbersheet.api", "polar_starts"),
+    "simulate": ("rubbersheet.api", "simulate"),
+    "sweep": ("rubbersheet.sweep", None),  # the subpackage, callable as rubbersheet.api.sweep
+    "presets": ("rubbersheet.io.presets", None),
+}
+
+__all__ = [*_LAZY, "__version__"]
 
 
 def __getattr__(name):
-    """``rubbersheet.Membrane`` on first use: the CLI's start-up (``--help``)
-    does not import numba and the compiled physics."""
-    if name == "Membrane":
-        from .physics import Membrane
+    """``rubbersheet.<name>`` of :data:`_LAZY`, imported on first use (then
+    cached in the module). ``rubbersheet.sweep`` is the subpackage, which is
+    callable: ``rs.sweep(...)`` runs :func:`rubbersheet.api.sweep`."""
+    if name not in _LAZY:
+        raise AttributeError(f"module 'rubbersheet' has no attribute {name!r}")
+    module, attribute = _LAZY[name]
+    value = importlib.import_module(module)
+    value = value if attribute is None else getattr(value, attribute)
+    globals()[name] = value
+    return value
 
-        return Membrane
-    raise AttributeError(f"module 'rubbersheet' has no attribute {name!r}")
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 # Modules that moved in 0.2, importable under their old names for one release.
 MOVED = {
