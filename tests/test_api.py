@@ -172,6 +172,20 @@ def test_one_car_over_many_starts_is_the_batch_of_copies(batch):
     assert np.allclose(runs.observed[:, :, 1], 0.25)  # the speed given as a number
 
 
+def test_a_list_of_cars_loads_the_sheet_together():
+    """One car per start, coupled as in a scenario; the same as the engine's
+    call with the lab-frame states, which ``initial=`` also takes."""
+    light = rs.Vehicle.preset("paper-light")
+    run = rs.simulate(SHEET, [CAR, light], r0=[0.6, 0.9], phi0_deg=[0.0, 180.0], heading0_deg=[90.0, 80.0],
+                      duration=3.0, sample_rate=10.0, names=["a", "b"])
+    starts = [engine.initial_state(0.6, 0.0, math.pi / 2), engine.initial_state(0.9, math.pi, math.radians(80))]
+    by_hand = engine.simulate(MembraneField(SHEET), [CAR, light], starts, 3.0, sample_rate=10.0)
+    np.testing.assert_allclose(run.states, by_hand.states, rtol=0, atol=1e-12)
+    assert run.names == ["a", "b"] and run.coupling == by_hand.coupling
+    again = rs.simulate(SHEET, [CAR, light], initial=starts, duration=3.0, sample_rate=10.0)
+    np.testing.assert_array_equal(again.states, by_hand.states)
+
+
 def test_apsides_table_names_the_columns(batch):
     runs = batch
     for i in range(3):
@@ -216,6 +230,8 @@ def test_run_of_a_scenario_is_the_netcdf_and_json_of_simulate(tmp_path):
 def test_scenario_runs_take_nothing_else():
     with pytest.raises(ValueError, match="r0, duration: not allowed with a scenario"):
         rs.simulate(rs.load_scenario(text=SCENARIO), r0=0.6, duration=3.0)
+    with pytest.raises(ValueError, match="heading0_deg, sample_rate: not allowed with a scenario"):
+        rs.simulate(rs.load_scenario(text=SCENARIO), heading0_deg=90.0, sample_rate=10.0)
     noisy = SCENARIO.replace("[run]", "[run]\ntrials = 2")
     with pytest.raises(ValueError, match="runs as an ensemble"):
         rs.simulate(rs.load_scenario(text=noisy))

@@ -21,7 +21,7 @@ from typing import NamedTuple, Optional, Sequence
 import numpy as np
 
 from ..engine.simulate import Run as EngineRun
-from ..engine.simulate import STOP_REASONS, polar_starts
+from ..engine.simulate import polar_starts
 
 __all__ = ["Run", "TrackAnalysis", "analyze", "load_scenario", "polar_starts", "simulate", "sweep"]
 
@@ -114,10 +114,9 @@ def _no_radians(options: dict) -> None:
                              "radians pass initial=[(x, y, psi), ...]")
 
 
-def simulate(sheet, cars=None, *, r0=None, phi0_deg=0.0, heading0_deg=90.0, duration: Optional[float] = None,
+def simulate(sheet, cars=None, *, r0=None, phi0_deg=None, heading0_deg=None, duration: Optional[float] = None,
              speed=None, coupled: Optional[bool] = None, names: Optional[Sequence[str]] = None,
-             initial=None, sample_rate: float = 120.0, rtol: float = 1e-9, atol: float = 1e-12,
-             stop_on: Sequence[str] = STOP_REASONS, **options) -> Run:
+             initial=None, **options) -> Run:
     """Drive cars on a membrane, or run a scenario.
 
     Parameters
@@ -128,15 +127,16 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=0.0, heading0_deg=90.0, dura
         the one ``rubbersheet simulate`` makes of it.
     cars : Vehicle or sequence of Vehicle
         One Vehicle: the same car at every start, each run alone on the
-        sheet (``coupled=False``: N independent runs in one batch). A
+        sheet (``coupled=False``: N independent runs in one batch; one
+        start runs as one system, as ``rubbersheet simulate`` does). A
         sequence: one car per start, loading the sheet together
         (``coupled=True``).
     r0 : float or array (N,)
         Start radius (m).
-    phi0_deg, heading0_deg : float or array (N,)
-        Start azimuth (degrees) and heading from the outward radial
-        direction (degrees, counter-clockwise positive; 90: moving
-        counter-clockwise), broadcast against ``r0``
+    phi0_deg, heading0_deg : float or array (N,), optional
+        Start azimuth (degrees, default 0) and heading from the outward
+        radial direction (degrees, counter-clockwise positive; default 90:
+        moving counter-clockwise), broadcast against ``r0``
         (:func:`~rubbersheet.engine.simulate.polar_starts`).
     duration : float
         Simulated time (s).
@@ -148,10 +148,11 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=0.0, heading0_deg=90.0, dura
         The vehicles' names in the Dataset and summary (default ``vehicle0``, ...).
     initial : array (N, 3), optional
         Lab-frame states x (m), y (m), psi (rad) instead of the polar starts.
-    sample_rate, rtol, atol, stop_on, options
-        As :func:`rubbersheet.engine.simulate.simulate` (samples per second
-        (Hz), tolerances, the events that end a run; ``contact``,
-        ``coupling``, ``integrator``, ``max_steps``, ``progress``).
+    options
+        Those of :func:`rubbersheet.engine.simulate.simulate`, with its
+        defaults: ``sample_rate`` (samples per second, Hz; 120), ``rtol``
+        (1e-9), ``atol`` (1e-12), ``stop_on`` (the events that end a run),
+        ``contact``, ``coupling``, ``integrator``, ``max_steps``, ``progress``.
 
     Returns a :class:`Run`. Raises ValueError for bad input, naming the
     parameter (start angles given as ``heading0``/``phi0`` included: they
@@ -167,7 +168,9 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=0.0, heading0_deg=90.0, dura
 
     _no_radians(options)
     if isinstance(sheet, Scenario):
-        return _simulate_scenario(sheet, cars, r0, duration, initial, options)
+        given = dict(cars=cars, r0=r0, phi0_deg=phi0_deg, heading0_deg=heading0_deg, duration=duration,
+                     speed=speed, coupled=coupled, names=names, initial=initial)
+        return _simulate_scenario(sheet, [k for k, v in given.items() if v is not None] + sorted(options))
     from ..engine.fields import MembraneField
     from ..engine.simulate import simulate as engine_simulate
     from ..physics.membrane import Membrane
@@ -176,13 +179,13 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=0.0, heading0_deg=90.0, dura
     if duration is None:
         raise ValueError("duration is missing: give the simulated time in seconds, duration=...")
     field = MembraneField(sheet) if isinstance(sheet, Membrane) else sheet
-    if initial is not None and r0 is not None:
-        raise ValueError("initial and r0 are both given: give polar starts (r0, phi0_deg, heading0_deg) "
-                         "or lab-frame states (initial), not both")
+    if initial is not None and (r0, phi0_deg, heading0_deg) != (None, None, None):
+        raise ValueError("initial and r0/phi0_deg/heading0_deg are both given: give polar starts "
+                         "(r0, phi0_deg, heading0_deg) or lab-frame states (initial), not both")
     if initial is None and r0 is None:
         raise ValueError("r0 is missing: give the start radius (m), or an array of them")
     starts = np.array(initial, dtype=float, ndmin=2) if initial is not None else polar_starts(
-        r0, phi0_deg, heading0_deg)
+        r0, 0.0 if phi0_deg is None else phi0_deg, 90.0 if heading0_deg is None else heading0_deg)
     n = len(starts)
     if isinstance(cars, Vehicle):
         vehicles, together = [cars] * n, False
@@ -199,19 +202,18 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=0.0, heading0_deg=90.0, dura
     if len(names) != n:
         raise ValueError(f"names has {len(names)} entries: need one per run ({n})")
     laws = _speed_laws(speed, n)
-    run = engine_simulate(field, vehicles, starts, duration, speeds=laws, sample_rate=sample_rate, rtol=rtol,
-                          atol=atol, coupled=coupled, stop_on=stop_on, **options)
+    run = engine_simulate(field, vehicles, starts, duration, speeds=laws, coupled=coupled, **options)
     return Run.of(run, names, duration, laws)
 
 
-def _simulate_scenario(scenario, cars, r0, duration, initial, options) -> Run:
-    """The run of a scenario, as ``rubbersheet simulate`` makes it (experiments.runner)."""
+def _simulate_scenario(scenario, given: list) -> Run:
+    """The run of a scenario, as ``rubbersheet simulate`` makes it
+    (experiments.runner); ``given``: the names of other parameters passed (refused)."""
     from ..experiments.runner import simulate_scenario
 
-    given = [k for k, v in (("cars", cars), ("r0", r0), ("duration", duration), ("initial", initial)) if v is not None]
-    if given or options:
-        raise ValueError(f"{', '.join(given + sorted(options))}: not allowed with a scenario, which says "
-                         "them itself (change the scenario file, or pass a Membrane and cars)")
+    if given:
+        raise ValueError(f"{', '.join(given)}: not allowed with a scenario, which says them itself "
+                         "(change the scenario, or pass a Membrane and cars)")
     if scenario.noisy:
         raise ValueError(f"{scenario.source}: a noisy scenario (noise or run.trials > 1) runs as an ensemble: "
                          "use rubbersheet.experiments.runner.run_ensemble, or rubbersheet simulate")
