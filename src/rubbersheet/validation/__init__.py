@@ -7,7 +7,7 @@
 - :func:`calibrate`: the parameters the paper does not give, fitted to the training claims.
 """
 
-from .calibrate import PARAMETERS, calibrate, read_parameters
+from .calibration import PARAMETERS, calibrate, read_parameters
 from .claims import APPROXIMATE, Claim, load_claims
 from .models import MODELS, Model, model
 from .scorecard import summary_line, validate

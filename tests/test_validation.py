@@ -1,0 +1,167 @@
+"""The claims table, its agreement rules, the scorecard, calibration and the
+``validate`` / ``calibrate`` commands (docs/validation.md).
+
+Only claims that cost no integration are computed here; the full scorecard is
+``rubbersheet validate`` (about a minute warm) and its figures are in
+docs/validation.md.
+"""
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from rubbersheet import validation
+from rubbersheet.cli import app
+from rubbersheet.validation import calibration as calib
+from rubbersheet.validation.claims import APPROXIMATE, Claim, load_claims, score, select
+from rubbersheet.validation.measures import MEASURES, Context, Value
+from rubbersheet.validation.scorecard import contradiction_notes, summary_line
+
+runner = CliRunner()
+CHEAP = ["turning-constant-theory", "imbalance-epsilon", "bias-acceleration"]
+
+
+def test_the_table_holds_every_kind_of_claim_once():
+    claims = load_claims()
+    assert len(claims) >= 25
+    assert len({c.id for c in claims}) == len(claims)
+    assert {c.rule for c in claims} == set(validation.claims.RULES)
+    assert all(c.where and c.quote and c.quantity for c in claims)
+    training = [c.id for c in claims if c.training]
+    assert 1 <= len(training) and sum(c.held_out for c in claims) >= 5
+    # every calibrated parameter is fitted to a declared training claim
+    assert {p.claim for p in calib.PARAMETERS} <= set(training)
+    # where the paper contradicts itself, the table keeps both readings and says which it uses
+    assert all("Used:" in r for c in claims for r in c.readings)
+    assert len([c for c in claims if c.readings]) >= 5
+
+
+def test_a_bad_entry_is_named_with_what_is_allowed():
+    entry = '[[claim]]\nid = "x"\nwhere = "w"\nquote = "q"\nquantity = "v"\nmeasure = "turning_constant"\n'
+    with pytest.raises(ValueError, match="rule = 'close' is not allowed: choose one of error-bar"):
+        load_claims(entry + 'rule = "close"\npaper = 1.0\n')
+    with pytest.raises(ValueError, match="rule 'error-bar' needs error"):
+        load_claims(entry + 'rule = "error-bar"\npaper = 1.0\n')
+    with pytest.raises(ValueError, match="key 'papr' is not allowed"):
+        load_claims(entry + 'rule = "approximate"\npapr = 1.0\n')
+    with pytest.raises(ValueError, match="'x' is not allowed twice"):
+        load_claims(2 * (entry + 'rule = "approximate"\npaper = 1.0\n'))
+    with pytest.raises(ValueError, match="measure = 'nope' is not allowed"):
+        load_claims(entry.replace("turning_constant", "nope") + 'rule = "approximate"\npaper = 1.0\n')
+    with pytest.raises(ValueError, match="did you mean 'rc-D13.9'"):
+        select(load_claims(), ["rc-D13.8"])
+
+
+def _claim(rule, **fields):
+    return Claim(id="c", where="w", quote="q", quantity="v", measure="turning_constant", rule=rule, **fields)
+
+
+def test_each_rule_agrees_on_its_edge_and_not_beyond():
+    bar = _claim("error-bar", paper=22.0, error=16.0)
+    assert bar.agrees(38.0) and bar.agrees(6.0) and not bar.agrees(38.01) and not bar.agrees(None)
+    about = _claim("approximate", paper=-60.0)
+    assert about.tolerance == pytest.approx(APPROXIMATE * 60.0)
+    assert about.agrees(-75.0) and not about.agrees(-75.1) and not about.agrees(60.0)
+    assert about.deviation(-75.0) == pytest.approx(-1.0)
+    relation = _claim("relation", paper="escapes")
+    assert relation.agrees("escapes") and not relation.agrees("collides")
+    bound = _claim("bound", lower=0.5)
+    assert bound.agrees(0.5) and not bound.agrees(0.49) and bound.tolerance is None
+    with pytest.raises(ValueError, match="needs lower or upper"):
+        _claim("bound")
+
+
+def test_cheap_claims_computed_with_the_default_model():
+    card = validation.validate(validation.model("default"), CHEAP)
+    rows = {r["id"]: r for r in card["claims"]}
+    assert list(rows) == CHEAP and card["n_claims"] == 3
+    # C = L_c^2 / (L_c^2 + R_v^2 / 2) with L_c 1 cm, R_v 5 cm (paper S1): 1 / 13.5
+    assert rows["turning-constant-theory"]["model"] == pytest.approx(1 / 13.5, rel=1e-12)
+    assert all(r["agrees"] and r["held_out"] for r in rows.values())
+    assert card["n_agree"] == card["n_held_out_agree"] == 3
+    assert summary_line(card) == "model default: 3 of 3 claims agree; held out: 3 of 3"
+    json.dumps(card)  # every value is JSON (no numpy scalars)
+
+
+def test_a_calibrated_parameter_changes_what_the_measures_see():
+    model = validation.model("default").with_parameters({"paper-heavy.com_offset": 0.012})
+    row = score(select(load_claims(), ["turning-constant-theory"])[0], Context(model))
+    assert row["model"] == pytest.approx(0.012**2 / (0.012**2 + 0.05**2 / 2), rel=1e-12)
+    assert not row["agrees"]  # 0.110 against about 0.074
+    with pytest.raises(ValueError, match="parameter = 'paper-heavy.mas' is not allowed"):
+        validation.model("default").with_parameters({"paper-heavy.mas": 0.2})
+
+
+def test_a_miss_is_named_on_the_preset_it_is_tied_to():
+    claims = load_claims()
+    card = {"claims": [dict(id="controller-A4-escapes", agrees=False, paper_text="no",
+                            model_text="yes (after 2.5 s)"),
+                       dict(id="controller-A8-escapes", agrees=True, paper_text="no", model_text="no")]}
+    assert contradiction_notes(card, "controller-A4", claims) == [
+        "note: the model contradicts the paper's claim controller-A4-escapes (Controlling cohesion; Fig. escape f): "
+        "paper no, model yes (after 2.5 s)"]
+    assert contradiction_notes(card, "controller-A8", claims) == []
+
+
+def test_calibration_finds_the_root_and_the_agreeing_interval(monkeypatch):
+    # a model value linear in the parameter: 10 + 1000 x, against paper 20 +- 2 -> x = 0.01, [0.008, 0.012]
+    monkeypatch.setattr(calib, "_value_of", lambda model, claim, key, x: 10.0 + 1000.0 * x)
+    claim = _claim("error-bar", paper=20.0, error=2.0)
+    p = calib.Parameter("paper-heavy.com_offset", "c", 0.005, 0.02, "m", "test")
+    fit = calib.fit_parameter(validation.model("default"), p, claim)
+    assert fit["status"] == "fitted"
+    assert fit["value"] == pytest.approx(0.01, abs=1e-8)
+    assert fit["interval"] == pytest.approx([0.008, 0.012], abs=1e-8)
+    # the best value at the edge of the physical range is refused, with the reason
+    monkeypatch.setattr(calib, "_value_of", lambda model, claim, key, x: 1000.0 * x)
+    fit = calib.fit_parameter(validation.model("default"), p, claim)
+    assert fit["status"] == "refused" and fit["value"] is None and "edge of the physical range" in fit["reason"]
+    # no model value anywhere
+    monkeypatch.setattr(calib, "_value_of", lambda model, claim, key, x: None)
+    fit = calib.fit_parameter(validation.model("default"), p, claim)
+    assert fit["status"] == "refused" and "no value" in fit["reason"]
+
+
+def test_calibration_files_are_checked_against_the_physical_range(tmp_path):
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"calibrated": {"paper-light.com_offset": 0.0044}}))
+    assert calib.read_parameters(good) == {"paper-light.com_offset": 0.0044}
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"calibrated": {"paper-light.com_offset": 0.05}}))
+    with pytest.raises(ValueError, match=r"paper-light.com_offset = 0.05 is not allowed: must lie in \[0.002"):
+        calib.read_parameters(bad)
+    bad.write_text("{}")
+    with pytest.raises(ValueError, match="not a calibration file"):
+        calib.read_parameters(bad)
+
+
+def test_validate_command_json_and_files(tmp_path):
+    result = runner.invoke(app, ["validate", "--claims", ",".join(CHEAP), "-o", str(tmp_path), "--json"])
+    assert result.exit_code == 0, result.output
+    card = json.loads(result.stdout)
+    for key in ("model", "claims", "n_claims", "n_agree", "n_held_out", "n_held_out_agree"):
+        assert key in card
+    assert [r["id"] for r in card["claims"]] == CHEAP
+    for row in card["claims"]:
+        assert {"id", "where", "quantity", "paper", "model", "agrees", "held_out"} <= set(row)
+    for path in card["files"].values():
+        assert (tmp_path / path.rsplit("/", 1)[-1]).exists()
+    assert json.loads((tmp_path / "validation-default.json").read_text())["n_claims"] == 3
+
+
+def test_validate_command_bad_input_exits_2(tmp_path):
+    result = runner.invoke(app, ["validate", "--claims", "rc-D13.8", "-o", str(tmp_path)])
+    assert result.exit_code == 2 and "did you mean 'rc-D13.9'" in result.output
+    result = runner.invoke(app, ["validate", "--model", "tilted", "-o", str(tmp_path)])
+    assert result.exit_code == 2 and "model" in result.output
+    bad = tmp_path / "calibration.json"
+    bad.write_text(json.dumps({"calibrated": {"paper-heavy.com_offset": 0.5}}))
+    result = runner.invoke(app, ["validate", "--parameters", str(bad), "--claims", CHEAP[0], "-o", str(tmp_path)])
+    assert result.exit_code == 2 and "must lie in" in result.output
+    assert not list(tmp_path.glob("validation-*"))  # nothing written on bad input
+
+
+def test_every_measure_is_used_by_a_claim():
+    assert set(MEASURES) == {c.measure for c in load_claims()}
+    assert isinstance(MEASURES["turning_constant"](Context(validation.model("default")), car="paper-heavy"), Value)
