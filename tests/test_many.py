@@ -385,3 +385,6 @@ def test_cli_presets_list_run_and_refuse(tmp_path):
     summary = json.loads(result.stdout)
     assert summary["experiment"]["touched"] is True and summary["experiment"]["initial_speed"] == 0.0075
     assert (tmp_path / "controller-A4-controller.png").stat().st_size > 10_000
+    # the preset is named after Fig. 8, whose controlled car escapes: the output says the model contradicts it
+    assert [n.split(" (")[0] for n in summary["notes"]] == [
+        "note: the model contradicts the paper's claim controller-A4-escapes"]

@@ -377,6 +377,7 @@ def test_presets_are_valid_sweeps_and_one_writes_its_figure(tmp_path):
     assert result.exit_code == 0, result.output
     ds = read_dataset(output)
     assert ds.margin.dims == ("vehicle.0.controller.gain", "pair")
+    assert "note: the model contradicts the paper's claim controller-margin-grows" in result.output
     assert (tmp_path / "fig8f.png").stat().st_size > 10_000
     result = runner.invoke(app, ["sweep", "--preset", "fig99"])
     assert result.exit_code == 2 and "fig2c" in result.output

@@ -98,12 +98,13 @@ SWARM_FIGURE_FROM = 21  # vehicles: from here the figure shows the crowd (plot.s
 FIGURE_DPI = 120
 
 
-def _simulate(load, output: Path, stem: str, as_json: bool, extra=None, formats=()):
+def _simulate(load, output: Path, stem: str, as_json: bool, extra=None, formats=(), notes=None):
     """Simulate the scenario ``load()`` returns and write ``STEM.nc``,
     ``STEM.png`` (drawn by a worker process, :mod:`rubbersheet.cli.figures`,
     started before the scenario and the engine load) and the ``formats``.
     ``extra(scenario, run, ds)``: a built-in experiment's measures, from the
-    run and its Dataset."""
+    run and its Dataset. ``notes()``: one line for each claim of the paper
+    that the run's preset contradicts (:func:`rubbersheet.validation.preset_notes`)."""
     from .figures import FigureError, FigureWorker
 
     figures = FigureWorker.start()
@@ -111,7 +112,7 @@ def _simulate(load, output: Path, stem: str, as_json: bool, extra=None, formats=
         scenario = load()
         if figures is not None:
             figures.sheet(scenario.membrane, FIGURE_DPI)
-        return _run_and_write(scenario, figures, output, stem, as_json, extra, formats)
+        return _run_and_write(scenario, figures, output, stem, as_json, extra, formats, notes)
     except FigureError as exc:
         err.print(f"[bold red]error:[/] the figure {escape(str(output / f'{stem}.png'))} was not written: "
                   f"{escape(str(exc))}", highlight=False, soft_wrap=True)
@@ -121,7 +122,7 @@ def _simulate(load, output: Path, stem: str, as_json: bool, extra=None, formats=
             figures.stop()
 
 
-def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, extra, formats):
+def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, extra, formats, notes=None):
     import json
 
     from ..experiments.runner import describe, simulate_scenario
@@ -144,6 +145,8 @@ def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, ex
     measures = extra(scenario, run, ds) if extra is not None else None  # of a built-in experiment
     if measures:
         summary["experiment"] = measures
+    if notes is not None:
+        summary["notes"] = notes()
     if figures is not None:
         png = figures.result()
     else:
@@ -161,6 +164,8 @@ def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, ex
             out.print(f"export: {path}", highlight=False)
         if measures:
             out.print("\n".join(f"{k}: {v}" for k, v in measures.items()), highlight=False)
+        for line in summary.get("notes", []):
+            out.print(line, highlight=False, soft_wrap=True)
     return summary
 
 
@@ -205,7 +210,12 @@ def simulate(
 
             return preset_outputs(preset, chosen, run, ds, output, preset)
 
-        _simulate(chosen_preset, output, preset, as_json, extra=measures, formats=formats)
+        def notes():
+            from ..validation import preset_notes
+
+            return preset_notes(preset)
+
+        _simulate(chosen_preset, output, preset, as_json, extra=measures, formats=formats, notes=notes)
         return
 
     def scenario_file():

@@ -68,6 +68,10 @@ def sweep(
                    n_points=result.n_points, n_computed=result.n_computed, n_resumed=result.n_resumed,
                    seconds=result.seconds, runs_per_second=result.runs_per_second,
                    n_invalid=result.n_invalid)
+    if chosen:  # the paper's claims on the figure it is named after, where the model contradicts them
+        from ..validation import preset_notes
+
+        summary["notes"] = preset_notes(chosen.name)
     if as_json:
         print(json.dumps(with_citation(summary)))
         return
@@ -80,3 +84,5 @@ def sweep(
     out.print(f"sweep: {result.n_points:,} runs, {result.n_computed:,} computed{rate}, "
               f"{result.n_resumed:,} from the journal", highlight=False)
     out.print(f"output: {result.path}" + ("" if figure is None else f"\nfigure: {figure}"), highlight=False)
+    for line in summary.get("notes", []):
+        out.print(line, highlight=False, soft_wrap=True)

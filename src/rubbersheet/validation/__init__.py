@@ -10,6 +10,7 @@
 from .calibration import PARAMETERS, calibrate, read_parameters
 from .claims import APPROXIMATE, Claim, load_claims
 from .models import MODELS, Model, model
-from .scorecard import summary_line, validate
+from .scorecard import preset_notes, summary_line, validate
 
-__all__ = ["PARAMETERS", "calibrate", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS", "Model", "model", "summary_line", "validate"]
+__all__ = ["PARAMETERS", "calibrate", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS",
+           "Model", "model", "preset_notes", "summary_line", "validate"]

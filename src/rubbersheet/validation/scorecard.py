@@ -6,7 +6,7 @@ from typing import Callable, Optional
 
 from .claims import Claim, load_claims, score, select
 from .measures import Context
-from .models import Model
+from .models import Model, model
 
 
 def validate(model: Model, ids=None, progress: Optional[Callable[[float], None]] = None,
@@ -44,3 +44,14 @@ def contradiction_notes(card: dict, preset: str, claims: list[Claim] | None = No
     return [f"note: the model contradicts the paper's claim {row['id']} ({tied[row['id']].where}): paper "
             f"{row['paper_text']}, model {row['model_text']}" for row in card["claims"]
             if row["id"] in tied and not row["agrees"]]
+
+
+def preset_notes(preset: str, model_name: str = "default") -> list[str]:
+    """The :func:`contradiction_notes` of a preset scenario or sweep: the claims
+    tied to it (their ``presets``), computed with the named model by their own
+    measures (the same scenario as the preset's under the default model)."""
+    claims = load_claims()
+    ids = [c.id for c in claims if preset in c.presets]
+    if not ids:
+        return []
+    return contradiction_notes(validate(model(model_name), ids, claims=claims), preset, claims)
