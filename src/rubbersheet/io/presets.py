@@ -150,8 +150,8 @@ def matched_gamma0(slope: str = "tilt") -> float:
     lead = Vehicle.preset("paper-heavy", mass=CONTROLLED_MASS)
     trail = Vehicle.preset("paper-heavy", mass=TRAILING_MASS)
     phi = math.radians(CONTROLLER_AZIMUTH)
-    grad = sheet.vehicle_slopes([(0.6 * math.cos(phi), 0.6 * math.sin(phi)), (0.4, 0.0)],
-                                          [lead.mass, trail.mass], [lead.radius, trail.radius])
+    grad = sheet.vehicle_tilt_gradients([(0.6 * math.cos(phi), 0.6 * math.sin(phi)), (0.4, 0.0)],
+                                        [lead.mass, trail.mass], [lead.radius, trail.radius])
     return math.degrees(math.atan(math.hypot(*grad[0])))
 
 
@@ -258,9 +258,11 @@ def preset_text(name: str) -> str:
         m = pattern.fullmatch(name)
         if m:
             return build(m)
+    from .scenario import did_you_mean
+
     raise ValueError(f"preset = {name!r} is not allowed: choose one of {', '.join(FAMILIES)} "
                      f"(for example {', '.join(preset_names()[::4])}); "
-                     "rubbersheet simulate --list-presets lists them")
+                     "rubbersheet simulate --list-presets lists them" + did_you_mean(name, preset_names()))
 
 
 def load_preset(name: str):
