@@ -42,6 +42,6 @@ def estimates(trials: int = 16, seed: int = 11):
 if __name__ == "__main__":
     est = estimates()
     d = np.array([h.D for h in est])
-    z = np.array([(h.D - D) / h.D_err for h in est])
+    z = np.array([(h.D - D) / h.D_se for h in est])
     print(f"{d.size} recordings: mean estimate D (1 {d.mean() / D - 1:+.3f}), spread {d.std(ddof=1) / D:.3f} D; "
           f"(estimate - D) / error: mean {z.mean():+.2f}, spread {z.std(ddof=1):.2f}")

@@ -44,5 +44,5 @@ if __name__ == "__main__":
     trials = int(sys.argv[1]) if len(sys.argv) > 1 else 30
     for d in [float(x) for x in sys.argv[2:]] or [1e-4, 3e-4, 7e-4, 1e-3]:
         s = spread(d, trials)
-        print(f"D = {d:.1e} rad^2/s: precession {s['mean']:+.1f} +- {s['std']:.1f} deg over {s['n']} of {trials} "
+        print(f"D = {d:.1e} rad^2/s: precession {s['mean']:+.1f} +- {s['spread']:.1f} deg over {s['n']} of {trials} "
               f"trials ({s['cap']} reached the cap)")

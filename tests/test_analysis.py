@@ -4,6 +4,7 @@ noise-free simulation (paper "Trajectory collecting", Figs. 2-3, S1, S2, S8)."""
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -272,7 +273,7 @@ def test_membrane_constant_from_a_point_cloud():
     z = 0.731 + sheet.bare_height(x, y) + bump + rng.normal(0, 0.001, r.size)
     result = fit_membrane(np.column_stack([x + 0.2, y - 0.1, z]), 1.2, 0.05, 0.139)
     assert result.lam == pytest.approx(6.5, rel=0.02)
-    assert abs(result.lam - 6.5) < 4 * result.lam_err + 0.02
+    assert abs(result.lam - 6.5) < 4 * result.lam_se + 0.02
     assert result.centre == pytest.approx((0.2, -0.1), abs=0.003)
     assert result.frame_height == pytest.approx(0.731, abs=0.002)
     assert 0.01 < result.max_spread_fraction < 0.05
@@ -374,6 +375,15 @@ def test_analyze_reports_the_centre_and_its_method(tilt_take, tmp_path):
     assert math.hypot(centre["x"] - CENTRE[0], centre["y"] - CENTRE[1]) < 0.004 and 0 < centre["x_se"] < 0.004
     assert item["precession_deg"] == pytest.approx(truth, abs=0.3)
     assert item["half_life_reason"] is None and item["eccentricity"] == "decaying"
+    # the table: the centre with its standard errors and how it was found, the spread named and counted
+    human = runner.invoke(app, ["analyze", str(path), "-o", str(tmp_path / "human")])
+    assert human.exit_code == 0, human.output
+    said = " ".join(human.stdout.split())
+    x, x_se = re.search(r"centre of .*?: x = (\S+) \+- (\S+) m, y = \S+ \+- \S+ m "
+                        r"\(the centre of the turning law\)", said).groups()
+    assert float(x) == pytest.approx(centre["x"], abs=float(x_se))
+    assert float(x_se) == pytest.approx(centre["x_se"], rel=0.1)
+    assert "orbit analysis (+- one standard error)" in said
 
 
 def test_analyze_reports_bridged_and_splitting_gaps(orbit, tmp_path):
@@ -401,6 +411,38 @@ def test_analyze_reports_bridged_and_splitting_gaps(orbit, tmp_path):
     assert "trials" not in human.stdout
     assert "centre of" in human.stdout and "(given)" in human.stdout
 
+
+
+def test_a_hundred_untracked_frames_leave_one_trial_and_one_gap(orbit, tmp_path):
+    """The take otherwise tracked in every frame: one track, one trial, one gap (bridged)."""
+    tracked = np.ones(orbit.ds.sizes["time"], bool)
+    tracked[5000:5100] = False  # 0.83 s, under the 2 s limit
+    path = synthetic_recording(tmp_path / "hundred.csv", orbit, tracked=tracked)
+    result = runner.invoke(app, ["analyze", str(path), "--centre", f"{CENTRE[0]},{CENTRE[1]}",
+                                 "-o", str(tmp_path / "out"), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    (item,) = report["trajectories"]
+    assert item["segment"] == 0 and item["n_frames"] == orbit.ds.sizes["time"]
+    assert item["gaps"] == 1 and item["gap_detail"]["interpolated"] == 0 and item["gap_detail"]["split"] == []
+    (bridge,) = item["gap_detail"]["bridged"]
+    assert bridge["frames"] == 100 and bridge["start_s"] == pytest.approx(5000 / 120, abs=1e-4)
+    (ensemble,) = report["ensemble"]
+    assert ensemble["trials"] == 1 and ensemble["segments"] == 1
+    assert abs(item["precession_deg"] - math.degrees(precession_per_period(orbit.run.apsides[0]))) < 1.0
+
+
+def test_the_api_analyze_uses_the_dynamics_centre(tilt_take):
+    import rubbersheet as rs
+
+    path, truth = tilt_take
+    (one,) = rs.analyze(path)
+    a = one.track.attrs
+    assert a["centre_method"] == "dynamics-fit" and 0 < a["centre_x_se"] < 0.004
+    assert math.hypot(a["centre_x"] - CENTRE[0], a["centre_y"] - CENTRE[1]) < 0.004
+    assert abs(math.degrees(one.measures.precession) - truth) < 0.3
+    (given,) = rs.analyze(path, centre=CENTRE)  # an explicit centre still overrides
+    assert given.track.attrs["centre_method"] == "given" and given.track.attrs["centre_x"] == CENTRE[0]
 
 def _model_curve(phi, decay, A2=0.08, noise=0.0005, seed=5):
     rng = np.random.default_rng(seed)

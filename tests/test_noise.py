@@ -243,8 +243,8 @@ def test_heading_diffusion_is_recovered_from_a_noisy_recording(d):
     sigma_p = 2e-4
     p = e.run.states[:, 0, :2] + np.random.default_rng(9).normal(0.0, sigma_p, (e.run.times.size, 2))
     est = heading_diffusion([(e.run.times, p)], SHEET, car, stride=6)
-    assert abs(est.D - d) < 4 * est.D_err, est
-    assert est.D_err < max(0.1 * d, 3e-5)
+    assert abs(est.D - d) < 4 * est.D_se, est
+    assert est.D_se < max(0.1 * d, 3e-5)
     s2 = 2 * sigma_p**2 / (V * est.dt) ** 2
     assert abs(est.s2 - s2) < 0.2 * s2, (est.s2, s2)
 
@@ -300,7 +300,7 @@ def test_simulate_and_analyze_an_ensemble_from_the_command_line(tmp_path):
     values = [v["precession_deg"] for v in summary["vehicles"] if v["precession_deg"] is not None]
     assert stats["vehicle"] == "heavy" and stats["precession_deg"]["n"] == len(values) >= 2
     assert stats["precession_deg"]["mean"] == pytest.approx(np.mean(values), abs=1e-12)
-    assert stats["precession_deg"]["std"] == pytest.approx(np.std(values, ddof=1), abs=1e-12)
+    assert stats["precession_deg"]["spread"] == pytest.approx(np.std(values, ddof=1), abs=1e-12)
     with xr.open_dataset(tmp_path / "noisy.nc") as ds:
         assert list(ds.trial.values) == [0, 1, 2] and set(ds.template.values) == {"heavy"}
         assert np.unique(ds.epsilon.values).size == 3
@@ -345,8 +345,8 @@ def test_fit_estimates_the_heading_diffusion_of_a_recording(tmp_path):
                                    "--duration", "0", "--json", "-o", str(tmp_path)])
     assert res.exit_code == 0, res.output
     noise = json.loads(res.stdout)["noise"]
-    assert abs(noise["heading_diffusion"] - d) < 4 * noise["heading_diffusion_err"], noise
-    assert noise["heading_diffusion_err"] < 0.25 * d
+    assert abs(noise["heading_diffusion"] - d) < 4 * noise["heading_diffusion_se"], noise
+    assert noise["heading_diffusion_se"] < 0.25 * d
 
 
 def test_a_trial_too_large_for_memory_is_refused():

@@ -417,7 +417,7 @@ def test_a_noisy_sweep_gives_mean_and_spread_the_same_however_split(tmp_path, lo
     cell = whole.isel({"vehicle.0.r0": 1}).sel(vehicle="heavy")
     assert stats["trials"] == 4 and cell.n_precessing.item() == stats["precession_deg"]["n"] >= 2
     assert cell.precession_deg.item() == pytest.approx(stats["precession_deg"]["mean"], abs=1e-12)
-    assert cell.precession_deg_std.item() == pytest.approx(stats["precession_deg"]["std"], abs=1e-12)
+    assert cell.precession_deg_std.item() == pytest.approx(stats["precession_deg"]["spread"], abs=1e-12)
     assert cell.precession_deg_std.item() > 0
 
 

@@ -39,11 +39,10 @@ def template_of(name: str) -> str:
 def mean_spread(values: Iterable) -> dict:
     """``mean``, ``spread`` (sample standard deviation over the values, ddof
     1; None with fewer than two), ``se`` (the standard error of the mean,
-    spread / sqrt(n)) and ``n`` of the finite values. ``std`` is the old
-    name of ``spread``, kept for the readers of earlier summaries."""
+    spread / sqrt(n)) and ``n`` of the finite values."""
     v = np.array([x for x in values if x is not None and math.isfinite(x)], float)
     spread = float(v.std(ddof=1)) if v.size > 1 else None
-    return dict(mean=float(v.mean()) if v.size else None, spread=spread, std=spread,
+    return dict(mean=float(v.mean()) if v.size else None, spread=spread,
                 se=None if spread is None else spread / math.sqrt(v.size), n=int(v.size))
 
 

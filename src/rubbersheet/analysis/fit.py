@@ -308,14 +308,14 @@ SPREAD_BIN = 0.05  # m
 
 @dataclasses.dataclass(frozen=True)
 class MembraneFit:
-    """The bare sheet fitted to measured heights: ``lam`` (m) and its error,
+    """The bare sheet fitted to measured heights: ``lam`` (m) and its standard error ``lam_se``,
     ``centre`` (m) and ``frame_height`` (m, the frame's z in the data's
     frame), the rms residual (m); per radial bin ``r``: the azimuthal mean of
     the measured heights relative to the frame, the fitted profile, and the
     spread (standard deviation over azimuth) as a fraction of D."""
 
     lam: float
-    lam_err: float
+    lam_se: float
     centre: tuple[float, float]
     frame_height: float
     rms: float
@@ -327,6 +327,11 @@ class MembraneFit:
     membrane: Membrane
 
     @property
+    def lam_err(self) -> float:
+        """The old name of :attr:`lam_se`."""
+        return self.lam_se
+
+    @property
     def max_spread_fraction(self) -> float:
         s = self.spread_fraction[np.isfinite(self.spread_fraction)]
         return float(s.max()) if s.size else math.nan
@@ -335,7 +340,7 @@ class MembraneFit:
         def nums(a):
             return [None if not math.isfinite(v) else float(v) for v in a]
 
-        return dict(lam=self.lam, lam_err=self.lam_err, centre=list(self.centre), frame_height=self.frame_height,
+        return dict(lam=self.lam, lam_se=_num(self.lam_se), centre=list(self.centre), frame_height=self.frame_height,
                     rms=self.rms, n=self.n, r=nums(self.r), spread_fraction=nums(self.spread_fraction),
                     max_spread_fraction=self.max_spread_fraction)
 
@@ -388,9 +393,9 @@ def fit_membrane(points, radius: float, cap_radius: float, depression: float, *,
     dof = max(1, len(res) - len(sol.x))
     try:
         cov = np.linalg.inv(sol.jac.T @ sol.jac) * (res @ res / dof)
-        lam_err = float(math.exp(log_lam) * math.sqrt(abs(cov[-2, -2])))
+        lam_se = float(math.exp(log_lam) * math.sqrt(abs(cov[-2, -2])))
     except np.linalg.LinAlgError:
-        lam_err = math.inf
+        lam_se = math.inf
     sheet = base.replace(lam=float(math.exp(log_lam)))
     x, y = pts[:, 0] - cx, pts[:, 1] - cy
     r = np.hypot(x, y)
@@ -410,6 +415,6 @@ def fit_membrane(points, radius: float, cap_radius: float, depression: float, *,
             mean.append(math.nan)
             spread.append(math.nan)
         fitted.append(float(sheet.bare_height(centres[-1], 0.0)))
-    return MembraneFit(float(math.exp(log_lam)), lam_err, (float(cx), float(cy)), float(z_frame),
+    return MembraneFit(float(math.exp(log_lam)), lam_se, (float(cx), float(cy)), float(z_frame),
                        float(np.sqrt(np.mean(res[inside] ** 2))), int(inside.sum()), np.array(centres),
                        np.array(mean), np.array(fitted), np.array(spread), sheet)

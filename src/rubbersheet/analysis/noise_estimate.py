@@ -37,19 +37,24 @@ BLOCKS = 8
 @dataclasses.dataclass(frozen=True)
 class HeadingDiffusion:
     """Result of :func:`heading_diffusion`: ``D`` (rad^2/s) and its standard
-    error ``D_err``, the chord-heading sampling variance ``s2`` (rad^2), the
+    error ``D_se``, the chord-heading sampling variance ``s2`` (rad^2), the
     chord interval ``dt`` (s), the lags used and the number of chords."""
 
     D: float
-    D_err: float
+    D_se: float
     s2: float
     dt: float
     lags: tuple
     n: int
 
+    @property
+    def D_err(self) -> float:
+        """The old name of :attr:`D_se`."""
+        return self.D_se
+
     def as_dict(self) -> dict:
         num = lambda v: float(v) if math.isfinite(v) else None
-        return dict(heading_diffusion=num(self.D), heading_diffusion_err=num(self.D_err),
+        return dict(heading_diffusion=num(self.D), heading_diffusion_se=num(self.D_se),
                     heading_sampling_variance=num(self.s2), chord_interval=self.dt, lags=list(self.lags),
                     n_chords=self.n)
 

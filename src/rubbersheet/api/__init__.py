@@ -311,7 +311,8 @@ class TrackAnalysis(NamedTuple):
 
 def analyze(recording, *, membrane=None, vehicle_radius: float = 0.05, format: str = "auto", bodies=None,
             up: Optional[str] = None, length_unit: Optional[str] = None, centre=None, plane="level",
-            max_gap: Optional[int] = None, window: Optional[float] = None) -> list:
+            max_gap: Optional[int] = None, split_gap: Optional[float] = None,
+            window: Optional[float] = None) -> list:
     """The orbit analysis of a recording, track by track, as ``rubbersheet
     analyze`` measures it (io.mocap.read_recording, analysis.prepare.prepare,
     analysis.apsides.measure_orbit).
@@ -327,10 +328,16 @@ def analyze(recording, *, membrane=None, vehicle_radius: float = 0.05, format: s
         R_v (m), for the outcome.
     format, bodies, up, length_unit
         As :func:`rubbersheet.io.mocap.read_recording` (files only).
-    centre, plane, max_gap, window
+    centre, plane, max_gap, split_gap, window
         As :func:`rubbersheet.analysis.prepare.prepare`: the sheet's centre
-        (x, y in m; default fitted, (0, 0) for a simulation), ``"level"`` or
-        ``"fit"``, the longest gap filled (frames), the smoothing window (s).
+        (x, y in m, ``"dynamics"`` or ``"circle"``; default: for a recording
+        the centre about which the turning law is axisymmetric, the
+        ``"dynamics"`` fit, (0, 0) for a simulation; each track's attributes
+        ``centre_x``, ``centre_y``, ``centre_x_se``, ``centre_y_se`` (m) and
+        ``centre_method`` say which), ``"level"`` or ``"fit"``, the longest
+        gap filled by a spline (frames), the longest untracked stretch
+        bridged within one track (s; longer ones split it), the smoothing
+        window (s).
 
     Returns a list of :class:`TrackAnalysis`.
 
@@ -358,6 +365,7 @@ def analyze(recording, *, membrane=None, vehicle_radius: float = 0.05, format: s
     sheet = Membrane.preset(membrane) if isinstance(membrane, str) else membrane
     prepared = prep.prepare(ds, centre=centre, plane=plane,
                             max_gap=prep.DEFAULT_MAX_GAP if max_gap is None else max_gap,
+                            split_gap=prep.DEFAULT_SPLIT_GAP if split_gap is None else split_gap,
                             window=prep.DEFAULT_WINDOW if window is None else window)
     out = []
     for track in prep.tracks(prepared):

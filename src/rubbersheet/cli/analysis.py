@@ -112,6 +112,15 @@ def with_se(value, se, spec=".4g", sign=False) -> str:
     return f"{value:{plus}.{digits}f} +- {se:.{digits}f}"
 
 
+def two_digits(value) -> str:
+    """A spread or an error to two significant digits, trailing zeros kept (1.0, 0.39, 12); "-" for None."""
+    if value is None or not math.isfinite(value):
+        return "-"
+    if value == 0:
+        return "0"
+    return f"{value:.{max(0, 1 - math.floor(math.log10(abs(value))))}f}"
+
+
 def rounded(value, digits=3) -> str:
     """A number to ``digits`` significant digits, no float noise (0.1, not 0.09999999999999992)."""
     return "-" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
@@ -153,6 +162,8 @@ def track_figure(track, measures, law, membrane=None, model_k=None, title=""):
                  f"fit: {with_se(math.degrees(f.precession), math.degrees(f.precession_se), sign=True)} deg/period")
         if not f.half_life_reason:
             label += f", half-life {with_se(f.half_life_rev, f.half_life_se_rev)} rev"
+        if not f.precession_reason:
+            label += " (+- standard error)"
         r_ax.plot(t, f.radius(phi), lw=1, color="black", alpha=0.7, label=label)
     if len(measures.apsides):
         a = measures.apsides
@@ -225,7 +236,7 @@ def membrane_fit_figure(result):
     fig, (prof, spread) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
     r = np.linspace(result.membrane.cap_radius, result.membrane.radius, 300)
     prof.plot(100 * r, 100 * result.membrane.bare_height(r, 0 * r), color="black",
-              label=f"fit: lambda = {result.lam:.2f} +- {result.lam_err:.2f} m")
+              label=f"fit: lambda = {with_se(result.lam, result.lam_se)} m (+- standard error)")
     prof.plot(100 * result.r, 100 * result.measured_profile, "o", ms=4, label="measured (azimuthal mean)")
     prof.set(xlabel="r (cm)", ylabel="height (cm)", title="bare sheet profile")
     prof.legend(fontsize=8)
@@ -274,7 +285,7 @@ def gap_report(prepared, track) -> tuple[int, dict]:
     return int(inside.sum()), dict(interpolated=int(np.count_nonzero(inside & (action == "interpolated"))),
                                    bridged=listed(inside & (action == "bridged")),
                                    split=listed(vehicle & (action == "split")),
-                                   longest_s=_num(float(durations.max())) if durations.size else None,
+                                   longest_s=round(float(durations.max()), 4) if durations.size else None,
                                    max_gap_frames=int(prepared.attrs["max_gap"]),
                                    split_gap_s=float(prepared.attrs["split_gap"]))
 
@@ -429,7 +440,7 @@ def _print_analysis(reports, centres, ensemble, figures, describe_ensemble):
         bridged = len(rep["gap_detail"]["bridged"])
         gaps = str(rep["gaps"]) + (f" ({bridged} bridged)" if bridged else "")
         spread = "-" if rep["precession_spread_deg"] is None else \
-            f"{rep['precession_spread_deg']:.2g} (n = {rep['precession_n']})"
+            f"{two_digits(rep['precession_spread_deg'])} (n = {rep['precession_n']})"
         half_life = with_se(rep["half_life_rev"], rep["half_life_se_rev"]) if rep["half_life_rev"] is not None \
             else ("- (growing)" if rep["eccentricity"] == "growing" else "-")
         table.add_row(escape(rep["source"]), str(rep["n_frames"]), gaps, rep["outcome"],
@@ -534,7 +545,7 @@ def _print_fit(result, wanted, report):
     out.print(table)
     if report is not None:
         n = report["noise"]
-        out.print(f"heading diffusion D = {with_se(n['heading_diffusion'], n['heading_diffusion_err'], '.3g')} "
+        out.print(f"heading diffusion D = {with_se(n['heading_diffusion'], n['heading_diffusion_se'], '.3g')} "
                   f"rad^2/s (chords of {rounded(n['chord_interval'])} s, heading sampling variance "
                   f"{rounded(n['heading_sampling_variance'], 2)} rad^2)", highlight=False)
     for name in result.at_bound:
@@ -581,7 +592,7 @@ def fit_membrane_command(
     if as_json:
         print(json.dumps(with_citation(report)))
         return
-    out.print(f"lambda = {result.lam:.3f} +- {result.lam_err:.3f} m, centre = ({result.centre[0]:.4f}, "
+    out.print(f"lambda = {with_se(result.lam, result.lam_se)} m, centre = ({result.centre[0]:.4f}, "
               f"{result.centre[1]:.4f}) m, rms {1000 * result.rms:.2f} mm, largest azimuthal spread "
               f"{100 * result.max_spread_fraction:.1f} % of D", highlight=False)
     out.print(f"figure: {png}", highlight=False)

@@ -129,8 +129,9 @@ def describe_ensemble(e: dict) -> str:
         m = e[key]
         if m["mean"] is None:
             return f"{key} -"
-        spread = "" if m["std"] is None else f" +- {format(m['std'], spec.lstrip('+'))}"
-        return f"{key} {format(m['mean'], spec)}{spread}{unit} (n = {m['n']})"
+        if m["spread"] is None:
+            return f"{key} {format(m['mean'], spec)}{unit} (n = {m['n']})"
+        return f"{key} {format(m['mean'], spec)} +- {format(m['spread'], spec.lstrip('+'))}{unit} (spread, n = {m['n']})"
 
     outcomes = ", ".join(f"{k} {n}" for k, n in sorted(e["outcomes"].items()))
     return (f"{e['vehicle']}: {e['trials']} trials ({outcomes}): " + stat("precession_deg", " deg", "+.1f")

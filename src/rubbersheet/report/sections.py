@@ -368,7 +368,7 @@ def light_car_spread(ctx: Context) -> Section:
         if det_prec is not None:
             hist.axvline(math.degrees(det_prec), color=colour, ls="--", label=f"no noise, {slope}")
         n_cap = e.run.outcome.count("cap")
-        ours = ("-" if prec["mean"] is None else f"{prec['mean']:+.0f} +- {prec['std'] or 0:.0f} deg") + (
+        ours = ("-" if prec["mean"] is None else f"{prec['mean']:+.0f} +- {prec['spread'] or 0:.0f} deg") + (
             f" over the {prec['n']} of {trials} trials with two periapsides ({n_cap} reached the cap)")
         without = ("no bound orbit: the run without noise reaches the cap at "
                    f"{det.t_end[0]:.0f} s" if det.outcome[0] == "cap" else

@@ -360,7 +360,7 @@ def light_trials_precession(ctx, sheet, car, speed, r0, trials):
     stats = mean_spread(_light_trials(ctx, sheet, car, speed, r0, trials))
     if stats["mean"] is None:
         return Value(None, f"no trial precesses (of {trials})")
-    spread = f" +- {stats['std']:.0f} (spread)" if stats["std"] is not None else ""
+    spread = f" +- {stats['spread']:.0f} (spread)" if stats["spread"] is not None else ""
     return Value(stats["mean"], f"{stats['mean']:+.0f}{spread} deg over {stats['n']} of {trials} trials")
 
 
@@ -377,10 +377,10 @@ def variability_ratio(ctx, trials):
 
     light = mean_spread(ctx.cached(_trials, "paper-D17", "paper-light", 0.11, 0.69, -90.0, trials))
     heavy = mean_spread(ctx.cached(_trials, "paper-D13.9", "paper-heavy", 0.2, 0.8, 90.0, trials))
-    if not light["std"] or not heavy["std"]:
+    if not light["spread"] or not heavy["spread"]:
         return Value(None, "fewer than two precessing trials")
-    ratio = light["std"] / heavy["std"]
-    return Value(ratio, f"{ratio:.2f} (spreads {light['std']:.1f} / {heavy['std']:.1f} deg)")
+    ratio = light["spread"] / heavy["spread"]
+    return Value(ratio, f"{ratio:.2f} (spreads {light['spread']:.1f} / {heavy['spread']:.1f} deg)")
 
 
 # -- the two-car experiments ----------------------------------------------------------------------
