@@ -222,9 +222,10 @@ def test_still_bodies_are_reported_still_and_left_out_of_the_centre_fit(tmp_path
     assert reports["still0"]["precession_deg"] is None and reports["still0"]["figure"] is None
     car = reports["car"]
     assert car["outcome"] == "bound"
-    assert car["centre"] == pytest.approx([0.3, 0.2], abs=0.01)
-    assert car["centre_from"] == "fitted to car"
-    assert car["precession_deg"] == pytest.approx(truth, abs=3.0)
+    centre = car["centre"]  # the dynamics of the car alone fix it
+    assert [centre["x"], centre["y"]] == pytest.approx([0.3, 0.2], abs=0.004)
+    assert centre["bodies"] == "fitted to car" and centre["method"] == "dynamics-fit"
+    assert car["precession_deg"] == pytest.approx(truth, abs=0.3)
     human = runner.invoke(app, ["analyze", str(path), "-o", str(tmp_path / "out")])
     assert "still0" in human.stderr and "left out of the fit of the centre" in " ".join(human.stderr.split())
 
@@ -292,7 +293,9 @@ def test_fit_flags_an_estimate_at_a_bound_of_its_search(tmp_path):
     result = runner.invoke(app, args + ["--json"])
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
-    assert "C" in report["at_bound"]
-    assert min(abs(report["values"]["C"] - 1e-4), abs(1.0 - report["values"]["C"])) <= 1e-5
+    assert "C" in report["at_bound"] and report["values"]["C"] is None and report["se"]["C"] is None
+    stopped = report["not_estimated"]["C"]
+    assert min(abs(stopped["stopped_at"] - 1e-4), abs(1.0 - stopped["stopped_at"])) <= 1e-5
+    assert "bound of the search" in stopped["reason"]
     human = runner.invoke(app, args)
     assert "(at the search bound)" in human.stdout and "not an estimate" in " ".join(human.stderr.split())

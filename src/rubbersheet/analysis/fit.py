@@ -119,13 +119,31 @@ class VehicleFit:
         return self.se
 
     def as_dict(self) -> dict:
-        return dict(values={k: _num(v) for k, v in self.values.items()},
-                    se={k: _num(v) for k, v in self.se.items()},
+        """JSON: an estimate at a bound of the search is null in ``values``
+        (``se``, a trajectory's ``speed``) and listed in ``at_bound``, with
+        where it stopped and why in ``not_estimated``."""
+        stopped = set(self.at_bound)
+
+        def estimate(name, v):
+            return None if name in stopped else _num(v)
+
+        trajectories = []
+        for t in self.trajectories:
+            row = {k: _num(v) if isinstance(v, float) else v for k, v in t.items()}
+            if f"speed of {t['name']}" in stopped:
+                row.update(speed=None, speed_se=None)
+            trajectories.append(row)
+        speeds = {f"speed of {t['name']}": t["speed"] for t in self.trajectories}
+        not_estimated = {name: dict(stopped_at=_num(self.values.get(name, speeds.get(name, math.nan))),
+                                    reason="stopped at a bound of the search: the paths ask for a value "
+                                           "outside it (check the membrane and vehicle given)")
+                         for name in self.at_bound}
+        return dict(values={k: estimate(k, v) for k, v in self.values.items()},
+                    se={k: estimate(k, v) for k, v in self.se.items()},
                     centres=[{k: _num(v) if isinstance(v, float) else v for k, v in c.items()} for c in self.centres],
-                    trajectories=[{k: _num(v) if isinstance(v, float) else v for k, v in t.items()}
-                                  for t in self.trajectories],
-                    rms=_num(self.rms), n=self.n, success=self.success, message=self.message,
-                    evaluations=self.evaluations, at_bound=list(self.at_bound))
+                    trajectories=trajectories, rms=_num(self.rms), n=self.n, success=self.success,
+                    message=self.message, evaluations=self.evaluations, at_bound=list(self.at_bound),
+                    not_estimated=not_estimated)
 
 
 def _num(v):
