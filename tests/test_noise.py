@@ -207,6 +207,15 @@ def test_cap_and_frame_stop_a_trial():
     assert abs(r_out - (SHEET.radius - HEAVY.radius)) < V * 1e-3
 
 
+def test_a_contact_stops_a_trial_and_is_its_outcome():
+    # two cars head-on on a level sheet, 0.6 m apart at 0.2 m/s: they touch after (0.6 - 2 R_v) / 0.4 = 1.25 s
+    starts = [initial_state(0.3, math.pi, math.pi), initial_state(0.3, 0.0, math.pi)]  # both heading inward
+    e = simulate_ensemble(LEVEL, [CAR, CAR], starts, 5.0, [Noise(1e-6)] * 2, trials=2, step=1e-3, sample_rate=0,
+                          speeds=[speed_laws.constant(V)] * 2)
+    assert e.run.outcome == ["contact"] * 4
+    assert np.allclose(e.run.t_end, (0.6 - 2 * CAR.radius) / (2 * V), atol=2e-3)
+
+
 @pytest.mark.parametrize("kw, message", [
     (dict(heading_diffusion=-1.0), "heading_diffusion = -1.0"),
     (dict(speed_jitter=1.5), "speed_jitter = 1.5"),

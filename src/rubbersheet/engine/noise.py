@@ -58,9 +58,9 @@ from ..physics.speed import constant
 from ..physics.vehicle import Vehicle
 from .dynamics import system_events
 from . import contact as contact_mod
-from .layout import BIAS, RADIUS
-from .simulate import (STOP_REASONS, Run, _apsides, _observe, _outcome_of, _sample_loop, common_speed_kernel,
-                       compiled, pack_vehicles, simulate, terminal_flags)
+from .layout import BIAS, EVENTS_PER_VEHICLE, RADIUS
+from .simulate import (STOP_REASONS, Run, _apsides, _observe, _outcome_of, _sample_loop, _touching,
+                       common_speed_kernel, compiled, pack_vehicles, simulate, terminal_flags)
 
 DEFAULT_STEP = 1e-3  # s
 MAX_NORMALS_BYTES = 2**30  # the random numbers of one trial's system, drawn at once
@@ -366,9 +366,13 @@ def _assembled(parts, times, n, trials, first_trial, table) -> Ensemble:
         m = len(members)
         idx, dirs, tev, sev = trial.events
         terminal_index = int(idx[-1]) if trial.status == 1 else None
-        outs = _outcome_of(idx, terminal_index, m)
+        members_table = trial_table(table, members, trial.bias)
+        # a trial stopped by a contact: the touching pair's outcome is "contact", as in the engine's runs
+        touching = (_touching(trial.y_final, members_table, np.full(m, -1, np.int64))
+                    if terminal_index is not None and terminal_index >= EVENTS_PER_VEHICLE * m else ())
+        outs = _outcome_of(idx, terminal_index, m, touching)
         block = trial.samples.reshape(len(times), m, 3)
-        obs = _observe(times, trial.samples, trial_table(table, members, trial.bias), shared, observe, m)
+        obs = _observe(times, trial.samples, members_table, shared, observe, m)
         for j, i in enumerate(members):
             col = (k - first_trial) * n + i
             states[:, col], observed[:, col] = block[:, j], obs[:, j]
