@@ -7,6 +7,7 @@ docs/validation.md.
 """
 
 import json
+import math
 
 import pytest
 from typer.testing import CliRunner
@@ -165,3 +166,50 @@ def test_validate_command_bad_input_exits_2(tmp_path):
 def test_every_measure_is_used_by_a_claim():
     assert set(MEASURES) == {c.measure for c in load_claims()}
     assert isinstance(MEASURES["turning_constant"](Context(validation.model("default")), car="paper-heavy"), Value)
+
+
+# -- predictions ------------------------------------------------------------------------------------------------
+
+def test_the_precession_at_r_c_agrees_with_a_simulated_near_circular_orbit():
+    from rubbersheet.analysis.orbits import precession_per_period
+    from rubbersheet.engine.fields import MembraneField
+    from rubbersheet.engine.simulate import initial_state, simulate
+    from rubbersheet.physics import speed as speed_laws
+    from rubbersheet.validation.predictions import heavy_precession_at_rc
+
+    m = validation.model("default")
+    row = heavy_precession_at_rc(m, "paper-D9.6")
+    assert row["low"] is None and row["high"] is None  # no calibrated interval: no range
+    # independent: the engine's orbit started 5 mm outside r_c, heading along the circle (counter-clockwise)
+    run = simulate(MembraneField(m.sheet("paper-D9.6")), [m.car("paper-heavy")],
+                   [initial_state(row["r_c"] + 0.005, 0.0, math.pi / 2)], 120.0,
+                   speeds=[speed_laws.constant(0.2)], sample_rate=0)
+    simulated = math.degrees(precession_per_period(run.apsides[0]))
+    assert row["value"] < 0 and abs(simulated - row["value"]) < 0.02 * abs(row["value"])
+
+
+def test_a_calibrated_interval_gives_the_prediction_a_range(tmp_path):
+    from rubbersheet.validation.predictions import Interval, heavy_precession_at_rc
+
+    interval = Interval("paper-heavy.com_offset", 0.0099, 0.0098, 0.0100)
+    row = heavy_precession_at_rc(validation.model("default"), "paper-D5.3", interval)
+    assert row["low"] < row["high"] and row["low"] <= row["value"] <= row["high"]
+    calibration = tmp_path / "calibration.json"
+    calibration.write_text(json.dumps({"calibrated": {"paper-heavy.com_offset": 0.0099}, "parameters": [
+        {"key": "paper-heavy.com_offset", "interval": [0.0098, 0.0100]}]}))
+    assert calib.read_intervals(calibration) == [interval]
+    calibration.write_text(json.dumps({"calibrated": {"paper-heavy.com_offset": 0.0099}, "parameters": []}))
+    with pytest.raises(ValueError, match="has interval = None, which is not allowed"):
+        calib.read_intervals(calibration)
+
+
+def test_the_noisy_cohesion_scenario_and_bad_prediction_ids():
+    from rubbersheet.io.scenario import parse
+    from rubbersheet.validation import predictions
+
+    scenario = parse(predictions.cohesion_scenario(validation.model("default"), 1.37, 3), "<test>")
+    assert scenario.noisy and scenario.trials == 3 and scenario.contact == "stop"
+    assert [v.noise.heading_diffusion for v in scenario.vehicles] == [predictions.COHESION_DIFFUSION] * 2
+    assert scenario.vehicles[1].vehicle.mass == pytest.approx(1.37 * scenario.vehicles[0].vehicle.mass)
+    with pytest.raises(ValueError, match="did you mean 'controller-escape-gain'"):
+        predictions.predict(validation.model("default"), only=["controller-escape-gains"])

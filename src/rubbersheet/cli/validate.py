@@ -105,3 +105,60 @@ def calibrate(
         else:
             out.print(f"{fit['key']}: refused: {fit['reason']}", highlight=False)
     out.print(f"parameters: {path} (rubbersheet validate --parameters {path})", highlight=False)
+
+
+HEAVY_LEVER_ARM = "paper-heavy.com_offset"  # the calibrated parameter whose interval the predictions carry
+
+
+def _print_predictions(rows) -> None:
+    from rich.table import Table
+
+    table = Table(highlight=False)
+    for header in ("prediction", "value", "range", "command"):
+        table.add_column(header, overflow="fold")
+    for row in rows:
+        unit = f" {row['unit']}" if row["unit"] else ""
+        value = "none" if row["value"] is None else f"{row['value']:.3g}{unit}"
+        spread = "" if row["low"] is None else f"{row['low']:.3g} to {row['high']:.3g}{unit}"
+        if "touched" in row:
+            spread += f" ({row['touched']} of {row['trials']} trials touch)"
+        table.add_row(f"{row['id']}: {row['quantity']}", value, spread, row["command"])
+    out.print(table)
+
+
+@command()
+@reports_bad_input
+def predict(
+    model: str = typer.Option("default", "--model", help="the model that predicts (see validate --list-models)"),
+    parameters: Optional[Path] = typer.Option(None, "--parameters",
+                                              help="a JSON file of calibrated parameters (rubbersheet calibrate): "
+                                                   "the predictions use them and carry their intervals"),
+    only: Optional[str] = typer.Option(None, "--only", help="comma-separated prediction ids (default: all)"),
+    output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
+    as_json: bool = typer.Option(False, "--json", help="print the predictions as JSON on stdout, nothing else"),
+):
+    """What the model predicts that the paper did not measure, each with its uncertainty."""
+    from .. import validation
+    from ..io.files import atomic_path
+    from ..validation.calibration import read_intervals
+    from ..validation.predictions import predict as make_predictions
+
+    chosen, interval = validation.model(model), None
+    if parameters is not None:
+        intervals = read_intervals(parameters)
+        chosen = chosen.with_parameters({i.key: i.value for i in intervals}, name=f"{model}+calibrated")
+        interval = next((i for i in intervals if i.key == HEAVY_LEVER_ARM), None)
+    path = output / f"predictions-{chosen.name}.json"
+    check_output_dir(output, writes=(path.name,))
+    with run_progress(f"predicting with the {chosen.name} model") as advance:
+        rows = make_predictions(chosen, interval, _ids(only), progress=advance)
+    result = with_citation(dict(model=chosen.name, parameters=dict(chosen.parameters),
+                                interval=None if interval is None else vars(interval), predictions=rows,
+                                files={"json": str(path)}))
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(json.dumps(result, indent=1))
+    if as_json:
+        print(json.dumps(result))
+        return
+    _print_predictions(rows)
+    out.print(f"predictions: {path}", highlight=False)

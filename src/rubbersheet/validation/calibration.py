@@ -148,3 +148,21 @@ def read_parameters(path) -> dict:
             raise ValueError(f"--parameters: {key} = {value!r} is not allowed: must lie in [{p.lower}, {p.upper}] "
                              f"{p.unit} ({p.why})")
     return dict(values)
+
+
+def read_intervals(path) -> list:
+    """The fitted parameters of a ``rubbersheet calibrate`` file, each as a
+    :class:`rubbersheet.validation.predictions.Interval` (value and the
+    interval where its training claim agrees), checked as :func:`read_parameters`."""
+    from .predictions import Interval
+
+    values = read_parameters(path)
+    fits = {f.get("key"): f for f in json.loads(Path(path).read_text()).get("parameters", [])}
+    intervals = []
+    for key, value in values.items():
+        bounds = (fits.get(key) or {}).get("interval")
+        if not (isinstance(bounds, list) and len(bounds) == 2 and bounds[0] <= value <= bounds[1]):
+            raise ValueError(f"--parameters: {key} has interval = {bounds!r}, which is not allowed: need "
+                             f"[lower, upper] around its value {value!r}")
+        intervals.append(Interval(key, float(value), float(bounds[0]), float(bounds[1])))
+    return intervals
