@@ -32,6 +32,16 @@ def test_report_is_self_contained(report):
     assert not list(report.parent.parent.glob(".*part"))
 
 
+def test_report_opens_with_the_scorecard(report):
+    html = report.read_text()
+    start = html.index('<section id="')
+    assert html.startswith('<section id="scorecard">', start)
+    table = html[start:html.index("</section>", start)]
+    assert "claims agree; held out:" in table
+    assert table.count("<tr>") >= 26  # the header and one row per claim
+    assert "controller-A4-escapes" in table and "not computed in a quick build" in table
+
+
 def test_report_compares_both_slope_models_with_the_experiments(report):
     html = report.read_text()
     start = html.index('<section id="models">')

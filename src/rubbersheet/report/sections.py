@@ -24,6 +24,7 @@ from ..physics.membrane import Membrane
 from ..physics.vehicle import GRAVITY, Vehicle, imbalance, turning_constant
 from .html import ModelRow, Row, Section
 from .movies import movie_section
+from .scorecard import scorecard_section
 
 import matplotlib.pyplot as plt  # noqa: E402
 
@@ -129,8 +130,9 @@ def turning_constant_section(ctx: Context) -> Section:
     rows = [
         Row("C = L_c^2 / (L_c^2 + R_v^2/2), L_c = 1 cm, R_v = 5 cm", "0.074 (S1)", f"{c:.4f}", "agrees"),
         Row("C measured from k against tilt", "0.073 +- 0.001 (S1, Fig. vehicleMech c)",
-            "0.074 (geometry; measured values can be set with C = ...)", "agrees",
-            "within 1.5 % of the measured value"),
+            f"{c:.4f} (geometry; measured values can be set with C = ...)", "differs",
+            "1.5 % above the measured value, just outside its error bar: the measured C is the training claim "
+            "of the heavy car's L_c (rubbersheet calibrate: about 9.9 mm)"),
         Row("tilt at r = 0.6 m", "about 10 deg is typical (S1)", f"{np.interp(0.6, r, tilt):.1f} deg", "differs",
             "the model's tilt is smaller than the measured one (the first section's table has the evidence)"),
     ]
@@ -886,5 +888,6 @@ def slope_models(ctx: Context) -> Section:
 
 
 SECTIONS.insert(0, slope_models)
+SECTIONS.insert(0, scorecard_section)  # report/scorecard.py: the report opens with `rubbersheet validate`
 
 SECTIONS += [movie_section]  # report/movies.py: the paper's Movie S2, embedded
