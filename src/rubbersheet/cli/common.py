@@ -1,5 +1,7 @@
 """What every command module shares: the consoles, the bad-input decorator,
-progress on stderr and the list a module registers its commands in.
+progress on stderr, the list a module registers its commands in, the JSON
+summary (:func:`print_json`), numbers for people (:func:`number`) and
+Ctrl-C (:class:`Command`: one line, exit code 130).
 
 Imported by the command modules; it imports none of them, so the package
 :mod:`rubbersheet.cli` builds the app without an import circle.
@@ -9,9 +11,14 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
+import math
+import numbers
 import os
+import signal
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import typer
@@ -54,6 +61,8 @@ def reports_bad_input(command):
         try:
             return command(*args, **kwargs)
         except ValueError as exc:
+            if _caused_by_interrupt(exc):  # an error of the clean-up after Ctrl-C: Command reports it
+                raise
             err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
             raise typer.Exit(2) from None
 
@@ -70,6 +79,76 @@ def run_progress(description: str):
                   TimeElapsedColumn(), console=err, transient=True) as bar:
         task = bar.add_task(description, total=1.0)
         yield lambda fraction: bar.update(task, completed=fraction)
+
+
+# -- what a command prints ---------------------------------------------------------
+
+def print_json(summary: dict, files) -> None:
+    """Print a command's ``--json`` summary: one JSON object on stdout, with
+    ``files``, every path the command wrote (in the order written), as the
+    list ``"files"``, and the paper's ``citation``. Named keys (``output``,
+    ``figure``, ...) stay beside it for the files with a role."""
+    from ..io.citation import with_citation
+
+    print(json.dumps(with_citation({**summary, "files": [str(path) for path in files]})))
+
+
+DECIMALS = {"m": 4, "cm": 2, "mm": 1, "s": 2, "m/s": 4, "kg": 4, "deg": 2, "rad": 4, "rev": 2}
+"""Decimals of a quantity in human output, by unit: what a lab measures
+(0.1 mm, 0.01 s, 0.1 mm/s, 0.1 g, 0.01 deg). Other units: 4 significant figures."""
+SIGNIFICANT = 4
+
+
+def number(value, unit: str = "", bare: bool = False) -> str:
+    """``value`` as a person reads it: rounded to what its unit means
+    (:data:`DECIMALS`, else :data:`SIGNIFICANT` significant figures), with
+    ``unit`` after it (not with ``bare``: in a table whose header names the
+    unit); no float noise (0.09999999999999992 m is ``0.1000 m``).
+    None is ``-``; bools, ints, strings (anything not a real number) are
+    shown as they are, a list as its items."""
+    suffix = f" {unit}" if unit and not bare else ""
+    if value is None:
+        return "-"
+    if isinstance(value, (list, tuple)):
+        return ", ".join(number(v, unit, bare) for v in value)
+    if isinstance(value, (bool, str)) or not isinstance(value, numbers.Real):
+        return str(value)
+    if isinstance(value, numbers.Integral):
+        return f"{value}{suffix}"
+    value = float(value)
+    if not math.isfinite(value):
+        return f"{value}{suffix}"
+    if unit in DECIMALS:
+        text = f"{value:.{DECIMALS[unit]}f}"
+        if float(text) == 0 and value != 0:  # too small for the unit's decimals: keep its digits
+            text = f"{value:.{SIGNIFICANT}g}"
+    else:
+        text = f"{value:.{SIGNIFICANT}g}"
+    return text + suffix
+
+
+def cell(value, unit: str = "") -> str:
+    """:func:`number` for a table cell under a header that names the unit."""
+    return number(value, unit, bare=True)
+
+
+MEASURE_UNITS = {"time_to_contact": "s", "t_end": "s", "gain": "", "m21": "", "margin_over_2rv": ""}
+"""Units of a built-in experiment's measures (cli/simulate.py) not named by
+their suffix (see :func:`measure_unit`)."""
+
+
+def measure_unit(key: str) -> str:
+    """The unit of a measure named ``key`` (m/s for speeds, deg for ``*_deg``,
+    m for separations and margins, s for times): for :func:`number`."""
+    if key in MEASURE_UNITS:
+        return MEASURE_UNITS[key]
+    if key.endswith("_deg"):
+        return "deg"
+    if "speed" in key:
+        return "m/s"
+    if "separation" in key or key.startswith("margin"):
+        return "m"
+    return ""
 
 
 # -- output locations -------------------------------------------------------------
@@ -151,8 +230,61 @@ class _PlainFlags:
         return option
 
 
+INTERRUPTED = ("interrupted: the files it had finished are kept, none is left half-written "
+               "(each is written whole or not at all)")
+
+
 class Command(_PlainFlags, TyperCommand):
-    """A command whose flags show no value type in ``--help``."""
+    """A command whose flags show no value type in ``--help`` and whose
+    Ctrl-C ends it with one line on stderr and exit code 130.
+
+    While the command runs, the first SIGINT marks it interrupted and raises
+    KeyboardInterrupt; later ones are ignored so that the unwinding (the
+    removal of partial files by :func:`rubbersheet.io.files.atomic_path`,
+    the figure worker's stop) is not cut short. Whatever the interrupt turns
+    into on the way out (a movie's ffmpeg, which gets the terminal's SIGINT
+    too, ends with an error of its own) is reported as the interrupt.
+    """
+
+    def invoke(self, ctx):
+        if threading.current_thread() is not threading.main_thread():  # signals go to the main thread
+            return super().invoke(ctx)
+        interrupted = []
+
+        def on_interrupt(signum, frame):
+            interrupted.append(signum)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGINT, on_interrupt)
+        try:
+            return super().invoke(ctx)
+        except typer.Exit as exc:  # a command that reported its interrupt itself exits 130 (sweep)
+            if interrupted and exc.exit_code != 130:
+                exit_interrupted()
+            raise
+        except BaseException as exc:
+            if not (interrupted or _caused_by_interrupt(exc)):
+                raise
+            exit_interrupted()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+
+def exit_interrupted(message: str = INTERRUPTED):
+    """End an interrupted command: ``message`` as one line on stderr, exit code 130."""
+    err.print(message, highlight=False, soft_wrap=True)
+    raise typer.Exit(130) from None
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 class Group(_PlainFlags, TyperGroup):

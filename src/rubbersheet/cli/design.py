@@ -11,7 +11,7 @@ import typer
 from rich.table import Table
 
 from ..io.citation import with_citation
-from .common import Commands, check_output_dir, out, reports_bad_input
+from .common import Commands, cell, check_output_dir, number, out, print_json, reports_bad_input
 
 command = Commands()
 
@@ -84,7 +84,7 @@ def design(
     summary = analog.summary(result)
     summary["target"] = target
     output.mkdir(parents=True, exist_ok=True)
-    files = {}
+    files = []
     for which, stem, design_ in (("near-circular", "", result["near"]), ("eccentric", "-eccentric",
                                                                           result["eccentric"])):
         csv = write_table(output / f"speed-table{stem}.csv", design_.law,
@@ -92,15 +92,17 @@ def design(
         toml = output / f"design{stem}.toml"
         with atomic_path(toml) as tmp:
             tmp.write_text(analog.scenario_text(result, csv.name, which))
-        files[f"table{stem}"], files[f"scenario{stem}"] = str(csv), str(toml)
+        files += [csv, toml]
     fig = design_figure(result["near"], result["precession"], (result["eccentric"], result["path"]))
-    files["figure"] = str(save_figure(fig, output / "design.png", dpi=110))
-    summary["files"] = files
+    files.append(save_figure(fig, output / "design.png", dpi=110))
+    files.append(output / "design.json")  # written last, listing itself: the same list as --json prints
+    summary["figure"] = str(files[-2])
+    summary["files"] = [str(path) for path in files]
     summary = with_citation(summary)
     with atomic_path(output / "design.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=2))
     if as_json:
-        print(json.dumps(summary, indent=2))
+        print_json(summary, files)
         return
     _show(summary)
 
@@ -112,12 +114,14 @@ def _show(summary):
     for col in ("r_c (m)", "target (deg)", "simulated (deg)", "difference (deg)", "v0 (m/s)"):
         table.add_column(col, justify="right")
     for row in near["rows"]:
-        table.add_row(f"{row['radius']:.4f}", f"{row['target_deg']:.3f}", f"{row['simulated_deg']:.3f}",
-                      f"{row['difference_deg']:+.4f}", f"{row['v0']:.4f}")
+        table.add_row(cell(row["radius"], "m"), cell(row["target_deg"], "deg"),
+                      cell(row["simulated_deg"], "deg"), f"{row['difference_deg']:+.4f}", cell(row["v0"], "m/s"))
     out.print(table)
-    out.print(f"motor limits [{near['min_speed']:.4g}, {near['max_speed']:.4g}] m/s; table error "
-              f"{near['table_error']:.2g}; eccentric orbit r_p = {ecc['r_periapsis']:g} m, r_a = "
-              f"{ecc['r_apoapsis']:g} m: simulated path within {1e3 * ecc['max_error_m']:.3g} mm of the "
-              f"geodesic over {ecc['periods']} radial periods (precession {ecc['precession_simulated_deg']:.3f} "
-              f"deg against {ecc['precession_geodesic_deg']:.3f})")
-    out.print("files: " + ", ".join(summary["files"].values()))
+    out.print(f"motor limits [{number(near['min_speed'])}, {number(near['max_speed'])}] m/s; table error "
+              f"{near['table_error']:.2g}; eccentric orbit r_p = {number(ecc['r_periapsis'], 'm')}, r_a = "
+              f"{number(ecc['r_apoapsis'], 'm')}: simulated path within {number(1e3 * ecc['max_error_m'], 'mm')} "
+              f"of the geodesic over {ecc['periods']} radial periods (precession "
+              f"{number(ecc['precession_simulated_deg'], 'deg')} against "
+              f"{number(ecc['precession_geodesic_deg'], 'deg')})",
+              highlight=False, soft_wrap=True)
+    out.print("files: " + ", ".join(summary["files"]), highlight=False, soft_wrap=True)

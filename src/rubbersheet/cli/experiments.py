@@ -6,14 +6,12 @@ Thin: the experiments and their measures are in :mod:`rubbersheet.experiments`.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from ..io.citation import with_citation
-from .common import Commands, InputError, check_output_dir, err, out, reports_bad_input
+from .common import Commands, InputError, check_output_dir, err, out, print_json, reports_bad_input
 
 command = Commands()
 
@@ -56,7 +54,7 @@ def experiment(
     png = save_figure(figure, output / f"{stem}.png", dpi=120)
     rows = [experiments.jsonable_row(row) for row in table]
     if as_json:
-        print(json.dumps(with_citation(dict(experiment=name, figure=str(png), rows=rows))))
+        print_json(dict(experiment=name, figure=str(png), rows=rows), [png])
     else:
         out.print(text, highlight=False)
         out.print(f"figure: {png}", highlight=False)

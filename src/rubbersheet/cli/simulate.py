@@ -12,8 +12,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from .common import (Commands, InputError, check_output_dir, err, out, reports_bad_input,
-                     run_progress)
+from .common import (Commands, InputError, cell, check_output_dir, err, measure_unit, number, out, print_json,
+                     reports_bad_input, run_progress)
 
 command = Commands()
 
@@ -55,6 +55,7 @@ def membrane(
     three_d: bool = typer.Option(False, "--3d", help="also draw membrane-3d.png: the loaded sheet in 3-D "
                                  "with the cars on it"),
     exaggeration: float = typer.Option(4.0, help="--3d: how much the z axis is stretched"),
+    as_json: bool = typer.Option(False, "--json", help="print the JSON summary on stdout, nothing else"),
 ):
     """Draw the sheet and print each vehicle's height and slope (the tilt under it by default; --3d: also a
     3-D view)."""
@@ -71,27 +72,41 @@ def membrane(
     positions = [(x, y) for x, y, _, _ in vehicles]
     masses = [m for _, _, m, _ in vehicles]
     radii = [a for _, _, _, a in vehicles]
-    table = Table(title=f"{preset}: R = {sheet.radius} m, lambda = {sheet.lam} m, "
-                        f"R0 = {sheet.cap_radius} m, D = {sheet.depression} m; slope = {sheet.slope}")
-    for column in ("vehicle", "x (m)", "y (m)", "mass (kg)", "radius (m)", "z (m)",
-                   "slope x", "slope y", "tilt (deg)"):
-        table.add_column(column, justify="right")
+    rows = []
     if vehicles:
         z = sheet.vehicle_heights(positions, masses, radii)
         grad = sheet.vehicle_slopes(positions, masses, radii)
-        for k, ((x, y, m, a), zk, g) in enumerate(zip(vehicles, z, grad)):
-            tilt = math.degrees(math.atan(math.hypot(*g)))
-            table.add_row(str(k), f"{x:.4f}", f"{y:.4f}", f"{m:.4f}", f"{a:.4f}", f"{zk:.6f}",
-                          f"{g[0]:.6f}", f"{g[1]:.6f}", f"{tilt:.3f}")
-    figure = plot.membrane_figure(sheet, positions, masses, radii)
-    path = save_figure(figure, output / "membrane.png", dpi=130)
-    out.print(table)
-    out.print(f"figure: {path}")
+        rows = [dict(x=x, y=y, mass=m, radius=a, z=float(zk), slope_x=float(g[0]), slope_y=float(g[1]),
+                     tilt_deg=math.degrees(math.atan(math.hypot(*g))))
+                for (x, y, m, a), zk, g in zip(vehicles, z, grad)]
+    files = [save_figure(plot.membrane_figure(sheet, positions, masses, radii), output / "membrane.png", dpi=130)]
     if three_d:
         from ..plot.surface import membrane_3d_figure
 
         figure = membrane_3d_figure(sheet, positions, masses, radii, exaggeration=exaggeration)
-        out.print(f"figure: {save_figure(figure, output / 'membrane-3d.png', dpi=130)}")
+        files.append(save_figure(figure, output / "membrane-3d.png", dpi=130))
+    if as_json:
+        print_json(dict(membrane=dict(preset=preset, radius=sheet.radius, lam=sheet.lam, cap_radius=sheet.cap_radius,
+                                      depression=sheet.depression, slope=sheet.slope),
+                        vehicles=rows, figure=str(files[0])), files)
+        return
+    out.print(_membrane_table(preset, sheet, rows))
+    for path in files:
+        out.print(f"figure: {path}", highlight=False)
+
+
+def _membrane_table(preset, sheet, rows) -> Table:
+    table = Table(title=f"{preset}: R = {number(sheet.radius, 'm')}, lambda = {number(sheet.lam, 'm')}, "
+                        f"R0 = {number(sheet.cap_radius, 'm')}, D = {number(sheet.depression, 'm')}; "
+                        f"slope = {sheet.slope}")
+    for column in ("vehicle", "x (m)", "y (m)", "mass (kg)", "radius (m)", "z (m)",
+                   "slope x", "slope y", "tilt (deg)"):
+        table.add_column(column, justify="right")
+    for k, row in enumerate(rows):
+        table.add_row(str(k), *(cell(row[key], "m") for key in ("x", "y")), cell(row["mass"], "kg"),
+                      cell(row["radius"], "m"), f"{row['z']:.6f}", f"{row['slope_x']:.6f}",
+                      f"{row['slope_y']:.6f}", cell(row["tilt_deg"], "deg"))
+    return table
 
 
 SWARM_FIGURE_FROM = 21  # vehicles: from here the figure shows the crowd (plot.swarm_figure), not each path
@@ -122,8 +137,6 @@ def _simulate(load, output: Path, stem: str, as_json: bool, extra=None, formats=
 
 
 def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, extra, formats):
-    import json
-
     from ..experiments.runner import describe, simulate_scenario
     from ..io.trajectory import write_netcdf
 
@@ -152,15 +165,19 @@ def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, ex
 
         paths = plot.swarm_figure if kind == "swarm" else plot.paths_figure
         png = save_figure(paths(scenario.membrane, trajectory, stem), png, dpi=FIGURE_DPI)
+    summary["figure"] = str(png)
+    files = [nc, *summary.get("exports", []), *([measures["figure"]] if measures and measures.get("figure") else []),
+             png]
     if as_json:
-        print(json.dumps(summary))
+        print_json(summary, files)
     else:
         out.print(describe(summary), highlight=False)
         out.print(f"trajectory: {nc}\nfigure: {png}", highlight=False)
         for path in summary.get("exports", []):
             out.print(f"export: {path}", highlight=False)
         if measures:
-            out.print("\n".join(f"{k}: {v}" for k, v in measures.items()), highlight=False)
+            out.print("\n".join(f"{k}: {number(v, measure_unit(k))}" for k, v in measures.items()),
+                      highlight=False)
     return summary
 
 

@@ -4,7 +4,6 @@ the app by :mod:`rubbersheet.cli`."""
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from pathlib import Path
@@ -12,8 +11,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from ..io.citation import with_citation
-from .common import Commands, check_output_dir, err, out, reports_bad_input
+from .common import Commands, cell, check_output_dir, err, number, out, print_json, reports_bad_input
 
 command = Commands()
 
@@ -169,18 +167,20 @@ def spacetime(
             with err.status(f"{setup.name}: figures (the first geodesic in a process compiles for a few seconds)"):
                 figure_paths.append((setup.name, draw(scenario, setup, st, p, output, stem)))
     if as_json:
-        print(json.dumps(with_citation({"vehicles": records})))
+        for k, record in enumerate(records):  # its three figures; [] beyond the first FIGURE_LIMIT vehicles
+            record["figures"] = [str(p) for p in figure_paths[k][1]] if k < len(figure_paths) else []
+        print_json({"vehicles": records}, [p for _, paths in figure_paths for p in paths])
         return
     table = Table(title=f"{scenario_file.name}: the effective spacetime of each vehicle alone on the sheet")
     for column in ("vehicle", "v (m/s)", "ell (m^2/s)", "r_- (m)", "r_+ (m)", "circular r_c (m)",
                    "precession, quadrature (deg)", "perturbative (deg)"):
         table.add_column(column, justify="right")
-    fmt = lambda x, spec: "-" if x is None else format(x, spec)  # noqa: E731
     for setup, rec in zip(scenario.vehicles, records):
         rt = rec["r_turning"] or [None, None]
-        table.add_row(rec["name"], f"{setup.speed.nominal_speed:g}", f"{rec['ell']:.6g}", fmt(rt[0], ".4f"),
-                      fmt(rt[1], ".4f"), ", ".join(f"{r:.4f}" for r in rec["r_circular"]) or "-",
-                      fmt(rec["precession_deg_quadrature"], ".3f"), fmt(rec["precession_deg_perturbative"], ".3f"))
+        table.add_row(rec["name"], cell(setup.speed.nominal_speed, "m/s"), number(rec["ell"]),
+                      cell(rt[0], "m"), cell(rt[1], "m"), cell(rec["r_circular"], "m") or "-",
+                      cell(rec["precession_deg_quadrature"], "deg"),
+                      cell(rec["precession_deg_perturbative"], "deg"))
     out.print(table)
     for name, paths in figure_paths:
         out.print(f"figures ({name}): " + ", ".join(str(p) for p in paths), highlight=False, soft_wrap=True)

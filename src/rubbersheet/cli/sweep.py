@@ -3,14 +3,12 @@ app by :mod:`rubbersheet.cli`."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from ..io.citation import with_citation
-from .common import Commands, check_output_file, err, out, reports_bad_input
+from .common import Commands, check_output_file, err, out, print_json, reports_bad_input
 
 command = Commands()
 
@@ -69,7 +67,7 @@ def sweep(
                    seconds=result.seconds, runs_per_second=result.runs_per_second,
                    n_invalid=result.n_invalid)
     if as_json:
-        print(json.dumps(with_citation(summary)))
+        print_json(summary, [result.path] + ([] if figure is None else [figure]))
         return
     if result.n_invalid:
         point, message = result.invalid[0]

@@ -1,9 +1,13 @@
-"""A self-contained HTML report: one index.html with its images beside it."""
+"""A self-contained HTML report: one index.html with every figure inside it
+(``data:`` URIs), so that the page alone shows everything; the figures are
+also left beside it as PNG files, for reuse."""
 
 from __future__ import annotations
 
+import base64
 import dataclasses
 import html
+import mimetypes
 import os
 import shutil
 import tempfile
@@ -103,9 +107,27 @@ def _row_html(row) -> str:
                             for c, text in row.cells()) + "</tr>"
 
 
-def _section_html(section: Section) -> str:
+def data_uri(path) -> str:
+    """The file at ``path`` as a ``data:`` URI (its type from the suffix), for
+    an ``<img>`` of a self-contained page."""
+    mime = mimetypes.guess_type(str(path))[0] or "application/octet-stream"
+    return f"data:{mime};base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
+
+
+def _image_source(figure: str, figures_dir) -> str:
+    """A figure's ``src``: a data URI as it is; a file name (relative to
+    ``figures_dir``) read and embedded."""
+    if figure.startswith("data:"):
+        return figure
+    if figures_dir is None:
+        raise ValueError(f"the figure {figure!r} is a file: render(..., figures_dir=...) embeds it")
+    return data_uri(Path(figures_dir) / figure)
+
+
+def _section_html(section: Section, figures_dir=None) -> str:
     figures = "".join(
-        f'<figure><img src="{html.escape(f)}" alt="{html.escape(section.title)}"></figure>'
+        f'<figure><img src="{_image_source(f, figures_dir)}" alt="{html.escape(section.title)}"'
+        + ("" if f.startswith("data:") else f' title="{html.escape(f)}"') + "></figure>"
         for f in section.figures)
     rows = "".join(_row_html(r) for r in section.rows)
     notes = f'<p class="note">{html.escape(section.notes)}</p>' if section.notes else ""
@@ -116,11 +138,13 @@ def _section_html(section: Section) -> str:
             + f"</tr></thead><tbody>{rows}</tbody></table>{notes}</section>")
 
 
-def render(sections, title: str, preamble: str, footer: str) -> str:
+def render(sections, title: str, preamble: str, footer: str, figures_dir=None) -> str:
+    """The page. Each section's figures are data URIs or names of files in
+    ``figures_dir``, which are embedded: the page links to no other file."""
     cite = (f'<p class="note">Cite: {html.escape(CITATION)} (<code>rubbersheet cite</code> prints the '
             "BibTeX entry).</p>")  # no link: the page needs no network
     toc = "".join(f'<li><a href="#{s.key}">{html.escape(s.title)}</a></li>' for s in sections)
-    body = "".join(_section_html(s) for s in sections)
+    body = "".join(_section_html(s, figures_dir) for s in sections)
     return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
             f"<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>"
             f"<h1>{html.escape(title)}</h1><p>{preamble}</p>{cite}<nav><ol>{toc}</ol></nav>{body}"
@@ -146,11 +170,13 @@ class ReportDir:
         home.mkdir(parents=True, exist_ok=True)
         self.path = Path(tempfile.mkdtemp(prefix=f".{self.target.name or 'report'}.", suffix=".part", dir=home))
 
-    def commit(self):
+    def commit(self) -> list:
+        """Put the report's files into the target; returns their paths there."""
+        files = [self.target / p.relative_to(self.path) for p in sorted(self.path.rglob("*")) if not p.is_dir()]
         if not self.target.exists():
             os.chmod(self.path, 0o777 & ~_umask())
             os.replace(self.path, self.target)
-            return
+            return files
         for source in sorted(self.path.rglob("*")):
             if source.is_dir():
                 continue
@@ -161,6 +187,7 @@ class ReportDir:
             destination.parent.mkdir(parents=True, exist_ok=True)
             os.replace(source, destination)
         self.discard()
+        return files
 
     def discard(self):
         shutil.rmtree(self.path, ignore_errors=True)
