@@ -31,7 +31,7 @@ def reproduce(
     err.print(f"building {len(SECTIONS)} sections; this takes about {minutes} minute{'s' if minutes > 1 else ''} "
               "on 2 cores (measured: quick 30 s, full 35 s warm; compiling adds about 30 s)")
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), console=err) as bar:
+                  TimeElapsedColumn(), console=err, disable=not err.is_terminal) as bar:
         task = bar.add_task("report", total=len(SECTIONS))
         report = build_report(output, quick, lambda done, total, title: bar.update(task, completed=done,
                                                                                    description=title[:40]))

@@ -142,11 +142,13 @@ def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, ex
 
     with run_progress(PROGRESS_LABEL) as advance:
         run, trajectory, summary = simulate_scenario(scenario, progress=advance)
-    kind = "swarm" if trajectory.sizes["vehicle"] >= SWARM_FIGURE_FROM else "paths"
+    ensemble = "template" in trajectory  # a noisy scenario's trials: drawn as mean +- spread (plot.draw_ensemble)
+    columns = len(set(trajectory["template"])) if ensemble else trajectory.sizes["vehicle"]
+    kind = "swarm" if columns >= SWARM_FIGURE_FROM else "paths"
     png = output / f"{stem}.png"
     if figures is not None:  # drawn there while this process writes the rest
         figures.draw(kind, png, stem, FIGURE_DPI,
-                     {k: trajectory[k] for k in ("time", "vehicle", "x", "y")})
+                     {k: trajectory[k] for k in ("time", "vehicle", "x", "y") + (("template",) if ensemble else ())})
     nc = write_netcdf(trajectory, output / f"{stem}.nc")
     ds = trajectory.to_dataset() if formats or extra is not None else None  # xarray only for these
     summary["output"] = str(nc)

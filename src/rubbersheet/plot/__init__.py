@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import matplotlib
 
 matplotlib.use("Agg")  # files only; never needs a display
@@ -95,7 +97,10 @@ def paths_background(radius, cap_radius, grid, z):
 
 def draw_paths(fig, ds, title=""):
     """Add the paths of ``ds`` (see :func:`paths_figure`) to a
-    :func:`paths_background`; returns the figure."""
+    :func:`paths_background`; returns the figure. A noisy ensemble (``ds``
+    has ``template``: each column's vehicle) is drawn by :func:`draw_ensemble`."""
+    if "template" in ds:
+        return draw_ensemble(fig, ds, title)
     top, side = fig.axes[:2]
     times, x, y = np.asarray(ds["time"]), np.asarray(ds["x"]), np.asarray(ds["y"])
     for k, name in enumerate(np.asarray(ds["vehicle"])):
@@ -104,6 +109,41 @@ def draw_paths(fig, ds, title=""):
         side.plot(times, np.hypot(x[:, k], y[:, k]), lw=0.8, color=line.get_color(), label=str(name))
     if title:
         top.set_title(title)
+    side.legend(fontsize=8)
+    return fig
+
+
+FAINT_TRIALS = 60  # trials drawn (faintly) behind an ensemble's mean; the band is over all of them
+
+
+def draw_ensemble(fig, ds, title=""):
+    """The trials of a noisy ensemble on a :func:`paths_background`: for each
+    vehicle (``ds["template"]``: the vehicle of each column; docs/noise.md)
+    its trials faint in the top view, and r(t) as the mean over its trials
+    still running with a band of one standard deviation either side, the
+    trials faint behind. Returns the figure."""
+    top, side = fig.axes[:2]
+    times, x, y = np.asarray(ds["time"]), np.asarray(ds["x"]), np.asarray(ds["y"])
+    template = np.asarray(ds["template"]).astype(str)
+    r = np.hypot(x, y)
+    for k, name in enumerate(dict.fromkeys(template)):
+        columns = np.flatnonzero(template == name)
+        colour = f"C{k % 10}"
+        faint = columns[:FAINT_TRIALS]
+        top.plot(x[:, faint], y[:, faint], lw=0.5, color=colour, alpha=0.25)
+        top.plot(x[0, columns[0]], y[0, columns[0]], "o", color=colour, ms=4,
+                 label=f"{name}: {len(columns)} trials")
+        side.plot(times, r[:, faint], lw=0.4, color=colour, alpha=0.2)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # no trial running at some times: NaN, not drawn
+            mean, spread = np.nanmean(r[:, columns], axis=1), np.nanstd(r[:, columns], axis=1)
+        side.fill_between(times, mean - spread, mean + spread, color=colour, alpha=0.3, lw=0,
+                          label=f"{name}: mean +- 1 s.d.")
+        side.plot(times, mean, color=colour, lw=1.6)
+    if title:
+        top.set_title(title)
+    top.legend(fontsize=8)
+    side.set_title("distance from the centre (trials still running)")
     side.legend(fontsize=8)
     return fig
 
@@ -133,8 +173,11 @@ def separation_figure(result):
                label="coupling off")
     right.axhline(100 * result["contact_distance"], color="red", lw=0.8, label="contact")
     at = result["coupled"][0]["at"] if result["coupled"] else 30.0
-    right.set(xlabel="mass ratio m21 = m2 / m1 (leading / trailing)",
-              ylabel=f"separation at {at:g} s (cm)", title="separation at 30 s against m21")
+    right.set(xlabel="mass ratio m21 = m2 / m1, leading / trailing (dimensionless)",
+              ylabel=f"separation at {at:g} s (cm)", title=f"separation at {at:g} s against m21")
+    if len(ratios) == 1:
+        _one_point_note(right, f"one mass ratio (m21 = {ratios[0]:g}): rubbersheet experiment cohesion\n"
+                        "runs the range of m21")
     right.grid(alpha=0.3)
     right.legend(fontsize=8)
     return fig
@@ -166,14 +209,26 @@ def controller_figure(result):
     path.set(xlabel="x_c - x_p (cm)", ylabel="y_c - y_p (cm)", title="controlled car seen from the passive car")
     path.set_aspect("equal", adjustable="datalim")
     ratios = [m["margin"] / two_rv for m in result["runs"]]
-    margin.plot(gains, ratios, "o-")
+    margin.plot(gains, ratios, "o-", label="margin b / 2 R_v")
     margin.axhline(1.0, color="red", lw=0.8, label="contact")
     margin.set_ylim(0.0, 1.15 * max(1.0, *ratios))
-    margin.set(xlabel="gain A", ylabel="margin b / 2 R_v", title=f"margin (gamma0 = {result['gamma0_deg']:.3g} deg)")
+    margin.set(xlabel="gain A (dimensionless)", ylabel="margin b / 2 R_v (dimensionless)",
+               title=f"margin (gamma0 = {result['gamma0_deg']:.3g} deg)")
+    if len(gains) == 1:
+        margin.set_xlim(gains[0] - 2, gains[0] + 2)
+        _one_point_note(margin, f"one gain (A = {gains[0]:g}): rubbersheet experiment controller\n"
+                        "runs the range of A")
     for ax in (speed, tilt, path, margin):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     return fig
+
+
+def _one_point_note(ax, text):
+    """Say, on a panel of a quantity against a parameter, why it has one point
+    (a preset run has one value of the parameter)."""
+    ax.text(0.5, 0.06, text, transform=ax.transAxes, ha="center", va="bottom", fontsize=8,
+            bbox=dict(facecolor="white", alpha=0.85, lw=0))
 
 
 def swarm_figure(membrane, ds, title=""):
@@ -219,7 +274,7 @@ def rhs_cost_figure(costs, slopes):
     fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True)
     for label, (n, sec) in costs.items():
         ax.loglog(n, sec, "o-", label=f"{label}: slope {slopes[label]:.2f}")
-    ax.set(xlabel="number of vehicles N", ylabel="one right-hand side (s)",
+    ax.set(xlabel="number of vehicles N", ylabel="time of one right-hand side (s)",
            title="membrane coupling: direct sum against FMM")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)

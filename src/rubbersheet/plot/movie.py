@@ -16,6 +16,7 @@ from pathlib import Path
 
 import matplotlib
 import matplotlib.animation
+import matplotlib.ticker
 import numpy as np
 
 from ..io.citation import CITATION
@@ -28,6 +29,13 @@ them, each drawn as its disc with a trail; more (a swarm) are drawn as dots
 over the bare sheet."""
 SUFFIXES = (".mp4", ".gif")
 DEFAULT_MOVIE_SECONDS = 20.0
+FIGURE_INCHES = (6.4, 5.5)   # the frame at any --size: the layout scales with it (dpi = size / 6.4)
+MIN_FONT_PX = 10.0
+"""The smallest text of a frame, in pixels: a GIF of 320 px (dpi 50) stays
+readable. Text is drawn at its size for a 640 px movie or larger, where that
+is below this, at this."""
+TEXT_POINTS = dict(title=9.0, stamp=9.0, names=7.0, axes=10.0, ticks=9.0)
+"""Font sizes (pt) at 640 px (dpi 100), before :data:`MIN_FONT_PX`."""
 
 
 def vehicles_of(ds, membrane=None, masses=None, radii=None):
@@ -107,27 +115,44 @@ class SheetMovie:
         self.follow_width = float(follow_width)
         self.loaded = len(names) <= MAX_LOADED
         self._bare = None
-        self.dpi = size / 6.4  # a 6.4 x 5.5 inch figure at any size: the layout scales with it
-        self.fig = plt.figure(figsize=(6.4, 5.5), dpi=self.dpi)
-        self.ax = self.fig.add_axes([0.1, 0.1, 0.72, 0.82])
+        self.dpi = size / FIGURE_INCHES[0]
+        self.fig = plt.figure(figsize=FIGURE_INCHES, dpi=self.dpi, layout="constrained")
+        self.ax = self.fig.add_subplot()
         self._draw_sheet(title)
         self._draw_vehicles(names)
+        # the layout for these font sizes, solved once and then kept: the frames do not move
+        self.fig.canvas.draw()
+        self.fig.set_layout_engine("none")
+
+    def font_points(self, kind: str) -> float:
+        """The font size (pt) of a kind of text (:data:`TEXT_POINTS`), at
+        least :data:`MIN_FONT_PX` pixels at this movie's dpi."""
+        return max(TEXT_POINTS[kind], MIN_FONT_PX * 72.0 / self.dpi)
 
     def _draw_sheet(self, title):
         """The colour bar, the (empty) height map, the frame, the time stamp."""
         self.cmap = plt.get_cmap("viridis")
         self.norm = self._norm()
-        self.fig.colorbar(matplotlib.cm.ScalarMappable(norm=self.norm, cmap=self.cmap),
-                          cax=self.fig.add_axes([0.85, 0.1, 0.03, 0.82]), label="height Z (cm)")
+        axes_pt, ticks_pt = self.font_points("axes"), self.font_points("ticks")
+        bar = self.fig.colorbar(matplotlib.cm.ScalarMappable(norm=self.norm, cmap=self.cmap), ax=self.ax,
+                                fraction=0.05, pad=0.03)
+        bar.set_label("height Z (cm)", fontsize=axes_pt)
+        bar.ax.tick_params(labelsize=ticks_pt)
+        bar.ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(5))
         self.image = self.ax.imshow(np.zeros((2, 2, 4)), origin="lower", interpolation="bilinear")
         R = self.membrane.radius
         self.ax.add_patch(plt.Circle((0, 0), R, fill=False, color="black", lw=1))
-        self.ax.set(xlabel="x (m)", ylabel="y (m)", aspect="equal")
+        self.ax.set_aspect("equal")
+        self.ax.set_xlabel("x (m)", fontsize=axes_pt)
+        self.ax.set_ylabel("y (m)", fontsize=axes_pt)
+        self.ax.tick_params(labelsize=ticks_pt)
+        for axis in (self.ax.xaxis, self.ax.yaxis):  # fewer ticks where the text is large
+            axis.set_major_locator(matplotlib.ticker.MaxNLocator(5 if ticks_pt <= TEXT_POINTS["ticks"] else 4))
         if self.follow is None:
             self.ax.set(xlim=(-R, R), ylim=(-R, R))
-        self.ax.set_title(title, fontsize=9)
-        self.stamp = self.ax.text(0.02, 0.97, "", transform=self.ax.transAxes, va="top", fontsize=9,
-                                  bbox=dict(facecolor="white", alpha=0.75, lw=0))
+        self.ax.set_title(title, fontsize=self.font_points("title"))
+        self.stamp = self.ax.text(0.02, 0.97, "t = 0000.00 s", transform=self.ax.transAxes, va="top",
+                                  fontsize=self.font_points("stamp"), bbox=dict(facecolor="white", alpha=0.75, lw=0))
 
     def _draw_vehicles(self, names):
         """Discs, trails and names (up to 10) of a few vehicles, or dots for a swarm."""
@@ -138,7 +163,8 @@ class SheetMovie:
         self.discs = [self.ax.add_patch(plt.Circle((0, 0), a, color="white", ec=c, lw=1.5))
                       for a, c in zip(self.radii, colors)]
         self.trails = [self.ax.plot([], [], color=c, lw=1.2)[0] for c in colors]
-        self.labels = [self.ax.text(0, 0, n, fontsize=7, color="white", ha="left", va="bottom")
+        self.labels = [self.ax.text(0, 0, n, fontsize=self.font_points("names"), color="white", ha="left",
+                                    va="bottom")
                        for n in names] if len(names) <= 10 else []
 
     def _norm(self):

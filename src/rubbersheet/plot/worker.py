@@ -9,7 +9,8 @@ pickled messages on stdin, from its parent only:
   :func:`~rubbersheet.plot.paths_background`), drawn at once (and rendered
   once at the figure's resolution if the paths have not arrived yet);
 - ``("draw", kind, path, title, dpi, data)``: ``kind`` ``"paths"`` or
-  ``"swarm"``, ``data`` a mapping with ``time``, ``vehicle``, ``x``, ``y``;
+  ``"swarm"``, ``data`` a mapping with ``time``, ``vehicle``, ``x``, ``y``
+  (and ``template`` for a noisy ensemble's trials: :func:`~rubbersheet.plot.draw_ensemble`);
   the figure is saved atomically at ``path`` (:func:`~rubbersheet.io.files.save_figure`)
   and the worker ends.
 

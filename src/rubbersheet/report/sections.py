@@ -155,7 +155,7 @@ def circular_orbits(ctx: Context) -> Section:
             "new" if name != "paper-D13.9" else "differs")
         rows.append(Row(f"circular orbit r_c, heavy car, v = 0.2 m/s, D = {100 * depth:.1f} cm",
                         paper, text, agreement))
-    ax.set(xlabel="r (m)", ylabel="1/m", ylim=(0, 8), title="circular orbits: k(r_c)/v^2 = 1/r_c")
+    ax.set(xlabel="r (m)", ylabel="k/v^2 and 1/r (1/m)", ylim=(0, 8), title="circular orbits: k(r_c)/v^2 = 1/r_c")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return Section("circular", "Circular orbits for each depression", "main text; Fig. precession a; Fig. prograde b",
@@ -231,7 +231,8 @@ def eccentricity_decay(ctx: Context) -> Section:
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.semilogy(mid / (2 * math.pi), amp, "o", ms=3, label="simulated apsis amplitude")
     ax.semilogy(mid / (2 * math.pi), amp[0] * np.exp(-eps * (mid - mid[0]) / 2), "k--", label="exp(-eps phi / 2)")
-    ax.set(xlabel="revolutions", ylabel="(r_apo - r_peri) / 2 (m)", title="eccentricity decay, Delta B = 6 mm")
+    ax.set(xlabel="angle travelled phi / 2 pi (revolutions)", ylabel="(r_apo - r_peri) / 2 (m)",
+           title="eccentricity decay, Delta B = 6 mm")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     theory = 2 * math.log(2) / eps / (2 * math.pi)
@@ -271,7 +272,8 @@ def fem_heights(ctx: Context) -> Section:
         errors[name] = np.nanmax(rel)
         ax.semilogy(ys, rel, "o-", label=name)
     ax.axhline(1e-3, color="k", ls="--", label="paper's bound 1e-3")
-    ax.set(xlabel="y of the blue vehicle (m), x = 0.2 m", ylabel="relative error of z",
+    ax.set(xlabel="y of the moving vehicle at x = 0.2 m (m); the other at (-0.5, 0.3) m",
+           ylabel="relative error |z - z_FEM| / |z_FEM| (dimensionless)",
            title="closed form against finite elements, two vehicles")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -305,7 +307,8 @@ def light_car(ctx: Context) -> Section:
     side.plot(r, turning_strength(m, car, r) / v**2, label="light car k/v^2 (v = 0.11 m/s)")
     side.plot(r, turning_strength(m, HEAVY, r) / V_HEAVY**2, label="heavy car k/v^2 (v = 0.2 m/s)")
     side.plot(r, 1 / r, "k--", label="1/r")
-    side.set(xlabel="r (m)", ylim=(0, 12), title="k decreasing at r_c gives prograde precession")
+    side.set(xlabel="r (m)", ylabel="k/v^2 and 1/r (1/m)", ylim=(0, 12),
+             title="k decreasing at r_c gives prograde precession")
     side.legend(fontsize=8)
     side.grid(alpha=0.3)
     ours = ("no bound orbit" if prec is None else f"{math.degrees(prec):+.0f} deg") + f" ({run.outcome[0]})"
@@ -384,7 +387,8 @@ def light_car_spread(ctx: Context) -> Section:
                         "(the prograde figure's) is assumed"))
     hist.axvspan(22 - 16, 22 + 16, color="tab:orange", alpha=0.25, label="paper: +22 +- 16 deg (5 trials)")
     hist.axvline(22, color="tab:orange")
-    hist.set(xlabel="precession per radial period (deg)", ylabel="trials", title="spread over trials")
+    hist.set(xlabel="precession per radial period (deg)", ylabel="number of trials",
+             title="spread over trials")
     hist.legend(fontsize=7)
     rows.append(Row("noise of the light car", "not measured; the paper blames sensitivity to small perturbations",
                     f"heading diffusion D = {LIGHT_HEADING_DIFFUSION:g} rad^2/s (rms heading drift "

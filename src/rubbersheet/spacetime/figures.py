@@ -136,7 +136,7 @@ def draw_potential(ax, st, *, ell: Optional[float] = None, r_turning=None, r_cir
         low = float(min(np.min(finite), 0.5)) if finite.size else 0.5
         span = max(0.5 - low, 1e-4)
         ax.set_ylim(low - 0.15 * span, 0.5 + 0.6 * span)
-    ax.set(xlabel="r (m)", ylabel="V(r; ell)", xlim=(r[0], r[-1]),
+    ax.set(xlabel="r (m)", ylabel="V(r; ell) (dimensionless, in units of c$^2$)", xlim=(r[0], r[-1]),
            title=f"effective potential, v = {st.speed:g} m/s")
     ax.legend(fontsize=6, loc="upper right")
 
@@ -245,7 +245,7 @@ def design_figure(near, precession, eccentric=None, path=None) -> Figure:
         p = design.law.packed
         ax.plot(np.degrees(x), [hermite(float(t), p) for t in x], style + "-", lw=1, label=label)
         ax.plot(np.degrees(tilts), g, style + "o", ms=3)
-    ax.set(xlabel="tilt gamma (deg)", ylabel="g = v / v0", title="speed tables (knots: dots)")
+    ax.set(xlabel="tilt gamma (deg)", ylabel="g = v / v0 (dimensionless)", title="speed tables (knots: dots)")
     ax.legend(fontsize=8)
     if eccentric is not None:
         design, path = eccentric
