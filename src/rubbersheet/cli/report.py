@@ -29,7 +29,8 @@ def reproduce(
     check_output_dir(output, writes=["index.html"])
     minutes = QUICK_MINUTES if quick else FULL_MINUTES
     err.print(f"building {len(SECTIONS)} sections; this takes about {minutes} minute{'s' if minutes > 1 else ''} "
-              "on 2 cores (measured: quick 30 s, full 35 s warm; compiling adds about 30 s)")
+              "on 2 cores (measured: quick 30 s, full 35 s warm; compiling adds about 30 s)", highlight=False,
+              soft_wrap=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=err, disable=not err.is_terminal) as bar:
         task = bar.add_task("report", total=len(SECTIONS))

@@ -116,7 +116,7 @@ class SheetMovie:
         self.loaded = len(names) <= MAX_LOADED
         self._bare = None
         self.dpi = size / FIGURE_INCHES[0]
-        self.fig = plt.figure(figsize=FIGURE_INCHES, dpi=self.dpi, layout="constrained")
+        self.fig = plt.figure(figsize=FIGURE_INCHES, dpi=self.dpi, layout="compressed")
         self.ax = self.fig.add_subplot()
         self._draw_sheet(title)
         self._draw_vehicles(names)
