@@ -3,6 +3,7 @@
 Cheap: no command here integrates; reproduce runs hand-made sections."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -138,7 +139,8 @@ def test_reproduce_json_embeds_the_figures(tmp_path, monkeypatch):
     (section,) = summary["sections"]
     assert section["key"] == "one" and section["agreement"] == {"agrees": 1}
     page = (out / "index.html").read_text()
-    assert 'src="data:image/png;base64,' in page and 'src="one.png"' not in page
+    sources = re.findall(r'(?:src|href)="([^"#]*)"', page)
+    assert sources and all(s.startswith("data:image/png;base64,") for s in sources), sources  # nothing to fetch
 
 
 def test_ctrl_c_in_reproduce_is_one_line_and_leaves_no_report(tmp_path, monkeypatch):

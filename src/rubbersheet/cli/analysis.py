@@ -6,7 +6,6 @@ parse, call the analysis layer, draw, write files.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Optional
@@ -15,9 +14,8 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from ..io.citation import with_citation
 from ..io.files import save_figure
-from .common import Commands, check_output_dir, err, out, reports_bad_input
+from .common import Commands, check_output_dir, err, out, print_json, reports_bad_input
 
 command = Commands()
 
@@ -305,8 +303,7 @@ def analyze(
     # repeated trials: recordings of one body, or a simulated ensemble's NAME.tK
     ensemble = ensemble_statistics(reports, name_key="vehicle")
     if as_json:
-        print(json.dumps(with_citation(dict(trajectories=reports, figures=[str(f) for f in figures],
-                                            ensemble=ensemble))))
+        print_json(dict(trajectories=reports, figures=[str(f) for f in figures], ensemble=ensemble), figures)
         return
     table = Table(title="orbit analysis")
     for column in ("trajectory", "frames", "gaps", "outcome", "precession (deg)", "fit (deg)", "r_c (m)",
@@ -390,7 +387,7 @@ def fit(
     if noise:
         report["noise"] = _noise_of(result, noise_stride).as_dict()
     if as_json:
-        print(json.dumps(with_citation(report)))
+        print_json(report, [png])
         return
     table = Table(title=f"fit of {', '.join(wanted)} ({result.evaluations} evaluations, rms "
                         f"{1000 * result.rms:.2f} mm)")
@@ -455,7 +452,7 @@ def fit_membrane_command(
     png = save_figure(membrane_fit_figure(result), output / "membrane-fit.png", dpi=110)
     report = dict(result.as_dict(), figure=str(png), source=str(file))
     if as_json:
-        print(json.dumps(with_citation(report)))
+        print_json(report, [png])
         return
     out.print(f"lambda = {result.lam:.3f} +- {result.lam_err:.3f} m, centre = ({result.centre[0]:.4f}, "
               f"{result.centre[1]:.4f}) m, rms {1000 * result.rms:.2f} mm, largest azimuthal spread "

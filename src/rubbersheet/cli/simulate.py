@@ -75,7 +75,7 @@ def membrane(
     rows = []
     if vehicles:
         z = sheet.vehicle_heights(positions, masses, radii)
-        grad = sheet.vehicle_slopes(positions, masses, radii)
+        grad = sheet.vehicle_tilt_gradients(positions, masses, radii)
         rows = [dict(x=x, y=y, mass=m, radius=a, z=float(zk), slope_x=float(g[0]), slope_y=float(g[1]),
                      tilt_deg=math.degrees(math.atan(math.hypot(*g))))
                 for (x, y, m, a), zk, g in zip(vehicles, z, grad)]

@@ -8,7 +8,7 @@ from typing import Optional
 
 import typer
 
-from .common import Commands, check_output_file, err, out, print_json, reports_bad_input
+from .common import Commands, check_output_file, err, exit_interrupted, out, print_json, reports_bad_input
 
 command = Commands()
 
@@ -54,9 +54,8 @@ def sweep(
         result = run_sweep(spec, output, scheduler=scheduler, resume=resume, yes=yes, chunk_size=chunk_size,
                            progress=not as_json and err)
     except KeyboardInterrupt:
-        err.print(f"interrupted: finished chunks are in {journal_path(output)}; run again with --resume "
-                  "to finish the sweep", highlight=False)
-        raise typer.Exit(130) from None
+        exit_interrupted(f"interrupted: finished chunks are in {journal_path(output)}; run again with --resume "
+                         "to finish the sweep")
     figure = None
     if chosen:
         from ..io.files import save_figure
