@@ -208,6 +208,16 @@ def test_json_lists_every_file_written(name, inputs, tmp_path, monkeypatch):
         assert files, f"{name} wrote nothing"
 
 
+@pytest.mark.parametrize("args, key", [(["simulate", "--list-presets"], "presets"),
+                                       (["sweep", "--list-presets"], "presets"),
+                                       (["validate", "--list-models"], "models")])
+def test_a_list_is_json_too(args, key):
+    result = runner.invoke(app, args + ["--json"])
+    assert result.exit_code == 0, result.output
+    listed = json.loads(result.stdout)
+    assert listed[key] and listed["files"] == []
+
+
 # -- Ctrl-C ---------------------------------------------------------------------------
 
 OWN_LINES = {"sweep": "interrupted: finished chunks are in", "reproduce": "building 1 sections"}

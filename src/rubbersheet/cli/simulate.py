@@ -203,6 +203,9 @@ def simulate(
     if list_presets:
         from ..io.presets import FAMILIES, preset_names
 
+        if as_json:
+            print_json(dict(families=FAMILIES, presets=preset_names()), [])
+            return
         out.print("\n".join([f"{k}: {v}" for k, v in FAMILIES.items()] + [""] + preset_names()),
                   highlight=False)
         return

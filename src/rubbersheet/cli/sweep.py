@@ -41,6 +41,9 @@ def sweep(
     from ..sweep.spec import SweepError
 
     if list_presets:
+        if as_json:
+            print_json(dict(presets={p.name: p.description for p in PRESETS.values()}), [])
+            return
         for p in PRESETS.values():
             out.print(f"{p.name:8s} {p.description}", highlight=False)
         return

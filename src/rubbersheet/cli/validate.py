@@ -50,6 +50,9 @@ def validate(
     from .. import validation
 
     if list_models:
+        if as_json:
+            print_json(dict(models={name: m.description for name, m in validation.MODELS.items()}), [])
+            return
         for name, m in validation.MODELS.items():
             out.print(f"{name}: {m.description}", highlight=False)
         return
