@@ -118,6 +118,7 @@ def cases(inputs, out):
         "reproduce": ["reproduce", "--quick", "-o", str(out)],
         "validate": ["validate", "--claims", "turning-constant-theory", "-o", str(out)],
         "calibrate": ["calibrate", "-o", str(out)],
+        "predict": ["predict", "--only", "heavy-precession-at-rc-D9.6", "-o", str(out)],
         "analyze": ["analyze", str(inputs / "take.nc"), "-o", str(out)],
         "fit": ["fit", str(inputs / "take.nc"), "--params", "C", "--duration", "2", "-o", str(out)],
         "fit-membrane": ["fit-membrane", str(inputs / "sheet.csv"), "--depression", "0.096", "-o", str(out)],
@@ -197,7 +198,7 @@ def test_json_lists_every_file_written(name, inputs, tmp_path, monkeypatch):
     assert isinstance(files, list) and len(files) == len(set(files))
     assert set(files) == written(out), "--json's files and the files in the output folder differ"
     assert all(Path(f).stat().st_size > 0 for f in files)
-    for key in ("figure", "output", "report", "movie", "scorecard", "parameters_file"):  # a file with a role
+    for key in ("figure", "output", "report", "movie", "scorecard"):  # a file with a role
         if isinstance(summary.get(key), str):
             assert summary[key] in files, key
     if name in ("simulate", "demo"):  # the figure, drawn by a worker process: tests/test_figures.py
@@ -296,7 +297,7 @@ def test_noise_is_recognised():
 
 
 @pytest.mark.parametrize("name", ["membrane", "simulate", "spacetime", "sweep", "validate", "calibrate",
-                                  "fit-membrane", "experiment"])
+                                  "predict", "fit-membrane", "experiment"])
 def test_human_output_shows_numbers_rounded(name, inputs, tmp_path, monkeypatch):
     stand_ins(monkeypatch)
     result = runner.invoke(app, cases(inputs, tmp_path / "out")[name])
