@@ -15,7 +15,8 @@ from rubbersheet.physics.vehicle import Vehicle
 from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw
 
 runner = CliRunner()
-KEYS = {"name", "ell", "r_turning", "r_circular", "precession_deg_quadrature", "precession_deg_perturbative"}
+KEYS = {"name", "ell", "r_turning", "r_circular", "precession_deg_quadrature", "precession_deg_perturbative",
+        "figures"}
 
 SCENARIO = """
 [membrane]
@@ -61,7 +62,7 @@ def json_run(tmp_path_factory):
 
 def test_json_has_exactly_the_keys_and_the_library_values(json_run):
     summary, _ = json_run
-    assert set(summary) == {"vehicles", "citation"}
+    assert set(summary) == {"vehicles", "files", "citation"}
     assert "arXiv:2004.03549" in summary["citation"]
     heavy, blind = summary["vehicles"]
     assert set(heavy) == KEYS and set(blind) == KEYS
@@ -86,11 +87,13 @@ def test_json_has_exactly_the_keys_and_the_library_values(json_run):
 
 
 def test_figures_are_written_for_each_vehicle(json_run):
-    _, out = json_run
-    for stem in ("scenario-heavy", "scenario-blind_car"):
-        for kind in ("potential", "precession", "geodesics"):
-            path = out / f"{stem}-{kind}.png"
-            assert path.stat().st_size > 10_000, path
+    summary, out = json_run
+    for stem, vehicle in zip(("scenario-heavy", "scenario-blind_car"), summary["vehicles"]):
+        paths = [str(out / f"{stem}-{kind}.png") for kind in ("potential", "precession", "geodesics")]
+        assert vehicle["figures"] == paths
+        for path in paths:
+            assert Path(path).stat().st_size > 10_000, path
+    assert summary["files"] == [p for v in summary["vehicles"] for p in v["figures"]]
     assert not list(out.glob(".*part"))
 
 
