@@ -214,6 +214,8 @@ def test_run_of_a_scenario_is_the_netcdf_and_json_of_simulate(tmp_path):
     cli_summary = json.loads(result.stdout)
     run = rs.simulate(rs.load_scenario(path))
     assert run.names == ["a", "b"] and run.duration == 4.0
+    files = cli_summary.pop("files")  # what the command wrote; a Run writes nothing
+    assert files == [cli_summary["output"], cli_summary.pop("figure")]
     written = read_netcdf(cli_summary.pop("output"))
     ds = run.to_dataset()
     import xarray as xr

@@ -72,7 +72,8 @@ class Run(EngineRun):
         (analysis.summary.summarize, with the citation): per vehicle
         ``outcome``, ``t_end`` (s), ``r_final``, ``r_min``, ``r_max`` (m),
         ``n_periapsides``, ``precession_deg`` (degrees per radial period) and
-        the speed law's entries; ``output`` is ``""`` (no file written)."""
+        the speed law's entries; ``output`` is ``""`` (no file written; the
+        command's ``figure`` and ``files`` are not in it)."""
         from ..analysis.summary import summarize
         from ..io.citation import with_citation
 
