@@ -146,8 +146,9 @@ def test_validate_command_json_and_files(tmp_path):
     assert [r["id"] for r in card["claims"]] == CHEAP
     for row in card["claims"]:
         assert {"id", "where", "quantity", "paper", "model", "agrees", "held_out"} <= set(row)
-    for path in card["files"].values():
-        assert (tmp_path / path.rsplit("/", 1)[-1]).exists()
+    assert card["files"] == [card["figure"], card["scorecard"]] == [str(tmp_path / "validation-default.png"),
+                                                                   str(tmp_path / "validation-default.json")]
+    assert all((tmp_path / path.rsplit("/", 1)[-1]).exists() for path in card["files"])
     assert json.loads((tmp_path / "validation-default.json").read_text())["n_claims"] == 3
 
 
