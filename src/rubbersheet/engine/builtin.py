@@ -38,9 +38,10 @@ from numba.extending import overload
 from ..physics import greens
 from ..physics.speed import BUILTIN_LAWS, READS_TILT, builtin_speed, constant_speed
 from . import dop853, dopri, lanes
-from .dynamics import _speed_params, heading_rates, lane_system_events, rates_at_speed, system_events
+from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, rates_at_speed,
+                       system_events)
 from .fields import grid_height, grid_slope, lone_membrane_slope, membrane_height, membrane_slope
-from .layout import BIAS, MASS, NP, RADIUS, TURNING
+from .layout import BIAS, MASS, MOTOR, NP, RADIUS, TURNING
 from .sincos import REDUCTION_LIMIT, reduced_sincos
 
 FIELD_SLOPES = (membrane_slope, grid_slope)
@@ -133,7 +134,8 @@ def membrane_lane_rhs(t, y, shared, params, columns, dydt, scratch):
     for l in range(nl):
         s, c = reduced_sincos(y[2, l])
         dydt[0, l], dydt[1, l], dydt[2, l] = heading_rates(scratch[2, l], scratch[0, l], scratch[1, l], s, c,
-                                                           columns[TURNING, l], columns[BIAS, l])
+                                                           columns[TURNING, l], columns[BIAS, l],
+                                                           columns[MOTOR, l])
     beyond = False
     for l in range(nl):
         beyond |= abs(y[2, l]) > REDUCTION_LIMIT
@@ -141,7 +143,8 @@ def membrane_lane_rhs(t, y, shared, params, columns, dydt, scratch):
         if abs(y[2, l]) > REDUCTION_LIMIT:  # beyond the branch-free reduction: as sincos does
             s, c = math.sin(y[2, l]), math.cos(y[2, l])
             dydt[0, l], dydt[1, l], dydt[2, l] = heading_rates(scratch[2, l], scratch[0, l], scratch[1, l], s,
-                                                               c, columns[TURNING, l], columns[BIAS, l])
+                                                               c, columns[TURNING, l], columns[BIAS, l],
+                                                               columns[MOTOR, l])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -152,13 +155,15 @@ def grid_rhs(t, y, shared, run, dydt):
 
 @nb.njit(cache=True)
 def observe(t, y, shared, run, out):
-    """Height, speed and tilt of every vehicle (engine.dynamics.make_observer)."""
+    """Height, speed (the motor's, under its load) and tilt of every vehicle
+    (engine.dynamics.make_observer)."""
     data, kind = shared[0], shared[SPEED_KIND]
     for i in range(y.shape[0] // 3):
         z, zx, zy = field_height(t, i, y, run, data)
         tilt = math.atan(math.hypot(zx, zy))
         out[i, 0] = z
-        out[i, 1] = builtin_speed(kind, t, tilt, _speed_params(run, NP * i))
+        out[i, 1] = driven_speed(builtin_speed(kind, t, tilt, _speed_params(run, NP * i)), zx, zy, y[3 * i + 2],
+                                 run[NP * i + MOTOR])
         out[i, 2] = tilt
 
 

@@ -5,11 +5,14 @@ of motion in the lab frame). With the unit velocity ``u = (cos psi, sin psi)``,
 
     dx/dt = v cos psi,   dy/dt = v sin psi,
     dpsi/dt = (C g / v) [ (grad z x u) + epsilon (grad z . u) ],
+    v = max(v_law - kappa (grad z . u), 0.05 v_law),
 
 where ``grad z x u = z_x sin psi - z_y cos psi``. The first bracket is eomGen1/2
 (``d = -grad z``) written for the heading, so ``|velocity| = v`` holds exactly;
 the second is the centre-of-mass imbalance of S1/S2 (``|a| = k (sin theta +
-epsilon cos theta)``) for a slope of any direction. docs/dynamics.md derives it.
+epsilon cos theta)``) for a slope of any direction. ``v_law`` is the speed
+law's value and ``kappa`` the motor's droop (0: the speed the law sets).
+docs/dynamics.md derives it.
 
 :func:`make_rhs` asks the field for one vehicle's slope at a time;
 :func:`make_group_rhs` takes all slopes from one call (a direct sum or the
@@ -25,9 +28,10 @@ import math
 import numba as nb
 import numpy as np
 
+from ..physics.speed import loaded_speed
 from ..physics.vehicle import GRAVITY
 from .contact import min_gap, rigid_groups
-from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, NP, RADIUS, SPEED, TURNING
+from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MOTOR, NP, RADIUS, SPEED, TURNING
 from .sincos import REDUCTION_LIMIT, reduced_sincos, sincos
 
 
@@ -66,14 +70,28 @@ def rates_at_speed(i, v, zx, zy, y, run, dydt):
     b = NP * i
     s, c = sincos(y[3 * i + 2])
     dydt[3 * i], dydt[3 * i + 1], dydt[3 * i + 2] = heading_rates(v, zx, zy, s, c, run[b + TURNING],
-                                                                 run[b + BIAS])
+                                                                 run[b + BIAS], run[b + MOTOR])
 
 
 @nb.njit(inline="always")
-def heading_rates(v, zx, zy, s, c, turning, bias):
-    """(dx/dt, dy/dt, dpsi/dt) at speed v (m/s) with heading sine s and cosine c
-    on the slope (zx, zy): eqs. eomGen1/2 with the S1 imbalance ``bias``."""
-    return v * c, v * s, turning * GRAVITY / v * ((zx * s - zy * c) + bias * (zx * c + zy * s))
+def heading_rates(v, zx, zy, s, c, turning, bias, droop):
+    """(dx/dt, dy/dt, dpsi/dt) for the speed law's value v (m/s) with heading
+    sine s and cosine c on the slope (zx, zy): eqs. eomGen1/2 with the S1
+    imbalance ``bias``, at the speed the motor reaches under the load
+    (:func:`driven_speed`; the one place where the motor's ``droop`` acts, for
+    the one-run code, the lanes and the noisy runs alike)."""
+    uphill = zx * c + zy * s
+    v = loaded_speed(v, uphill, droop)
+    return v * c, v * s, turning * GRAVITY / v * ((zx * s - zy * c) + bias * uphill)
+
+
+@nb.njit(inline="always")
+def driven_speed(v, zx, zy, heading, droop):
+    """The speed (m/s) :func:`heading_rates` drives at, for the observers:
+    the law's v slowed by the motor's droop (m/s per unit slope) on the
+    uphill slope along the heading (rad)."""
+    s, c = sincos(heading)
+    return loaded_speed(v, zx * c + zy * s, droop)
 
 
 def make_rhs(slope_kernel, speed_kernel):
@@ -103,7 +121,7 @@ def make_observer(height_kernel, speed_kernel):
             b = NP * i
             v = speed_kernel(t, tilt, _speed_params(run, b))
             out[i, 0] = z
-            out[i, 1] = v
+            out[i, 1] = driven_speed(v, zx, zy, y[3 * i + 2], run[b + MOTOR])
             out[i, 2] = tilt
 
     return observe
@@ -170,7 +188,7 @@ def make_group_observer(heights_kernel, speed_kernel):
             b = NP * i
             v = speed_kernel(t, tilt, _speed_params(run, b))
             out[i, 0] = z[i]
-            out[i, 1] = v
+            out[i, 1] = driven_speed(v, grad[i, 0], grad[i, 1], y[3 * i + 2], run[b + MOTOR])
             out[i, 2] = tilt
 
     return observe

@@ -22,7 +22,7 @@ from . import coupling as coupling_mod
 from . import dop853, dopri, swarm
 from .dynamics import (make_group_observer, make_group_rhs, make_observer, make_rhs, per_vehicle_heights,
                        per_vehicle_slopes, system_events)
-from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MASS, NP, RADIUS, SPEED, TURNING
+from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MASS, MOTOR, NP, RADIUS, SPEED, TURNING
 
 INTEGRATORS = {"dopri5": dopri, "dop853": dop853}
 AUTO_DOP853_RTOL = 1e-7  # integrator="auto": DOP853 at rtol <= this, DOPRI5 above (docs/performance.md)
@@ -147,7 +147,8 @@ def pack_vehicles(vehicles: Sequence[Vehicle], params: Sequence[tuple]) -> np.nd
             row = np.zeros(NP)
             row[MASS], row[RADIUS] = vehicle.mass, vehicle.radius
             row[TURNING], row[BIAS] = vehicle.turning, vehicle.bias
-            row[SPEED:NP] = p if len(p) == SPEED_PARAMS else pack_speed(p)
+            row[SPEED:MOTOR] = p if len(p) == SPEED_PARAMS else pack_speed(p)
+            row[MOTOR] = vehicle.motor_droop
             rows[key] = len(rows), row
         which.append(rows[key][0])
     if not rows:

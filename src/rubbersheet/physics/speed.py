@@ -102,6 +102,18 @@ def table_speed(t, tilt, p):
     return clip_speed(p[0] * hermite(tilt, p), p)
 
 
+@nb.njit(cache=True, inline="always")
+def loaded_speed(v, uphill, droop):
+    """The speed (m/s) a car's motor reaches when its law asks for v (m/s) and
+    the sheet rises by ``uphill`` (dz/ds along the heading, dimensionless)
+    under it: ``v - droop * uphill`` (a DC gearmotor's linear torque-speed
+    line, docs/dynamics.md "A motor that slows under load"; ``droop`` in m/s
+    per unit slope, :attr:`rubbersheet.physics.vehicle.Vehicle.motor_droop`),
+    at least ``MIN_SPEED_FRACTION * v`` (the motors do not reverse). With
+    ``droop = 0`` it is v, bit for bit."""
+    return max(v - droop * uphill, MIN_SPEED_FRACTION * v)
+
+
 def default_limits(v0: float) -> tuple:
     """The default motor limits (m/s) for nominal speed v0: (0.05 v0,
     max(0.32 m/s, v0)), justified in the module docstring."""

@@ -9,6 +9,17 @@ from typing import Optional
 from .membrane import _finite, _require
 
 GRAVITY = 9.80665  # m/s^2
+RPM = 2 * math.pi / 60  # rad/s per revolution per minute
+OUNCE_INCH = 0.0070615518  # N m per ounce-force inch
+
+# The heavy car's drive (docs/dynamics.md, "A motor that slows under load").
+# Paper, Materials and methods: a Pololu 120:1 mini plastic gearmotor (4.5 V,
+# 120 RPM, 80 mA) drives both rear wheels through a differential; top speed
+# 0.32 m/s. Pololu's table for this gearmotor (low-power version, at 4.5 V):
+# 120 RPM without load, stall torque 20 oz-in (800 mA).
+PAPER_HEAVY_NO_LOAD = 120 * RPM           # rad/s, gearbox output, 4.5 V
+PAPER_HEAVY_STALL = 20 * OUNCE_INCH       # N m, gearbox output, 4.5 V
+PAPER_TOP_SPEED = 0.32                    # m/s, the car's no-load speed at 4.5 V (assumed: see docs)
 
 VEHICLE_PRESETS: dict[str, dict[str, float]] = {
     # The heavy car: 165 g, R_v = 5 cm, L_c = 1 cm, so C = 0.074 (paper S1).
@@ -18,6 +29,24 @@ VEHICLE_PRESETS: dict[str, dict[str, float]] = {
     # sheet at r = 0.2 m, where the paper started it (docs/dynamics.md).
     "paper-light": dict(mass=0.045, radius=0.04, com_offset=0.005, lateral_offset=0.0),
 }
+
+
+def gearmotor_compliance(top_speed: float, no_load_speed: float, stall_torque: float) -> float:
+    """dv/dF (m/(s N)): the speed a drive loses per newton of traction.
+
+    A brushed DC gearmotor's speed falls linearly with its torque, from the
+    no-load speed ``no_load_speed`` (rad/s) to zero at ``stall_torque``
+    (N m), both at one supply voltage; another voltage shifts the line, not
+    its slope. Geared (ratio G, wheel radius r_w) so that the no-load speed
+    drives the car at ``top_speed`` (m/s), ``v = G r_w omega`` and the
+    traction is ``F = tau / (G r_w)``: ``dv/dF = (G r_w)^2 omega_nl / tau_stall
+    = top_speed^2 / (omega_nl tau_stall)``, whatever G, r_w and the
+    differential that shares the torque between the wheels.
+    """
+    return top_speed**2 / (no_load_speed * stall_torque)
+
+
+PAPER_HEAVY_COMPLIANCE = gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL)
 
 
 def turning_constant(com_offset: float, radius: float) -> float:
@@ -51,6 +80,13 @@ class Vehicle:
     C, epsilon : float, optional
         Measured values that override the ones derived from the geometry
         (paper: C = 0.073 +- 0.001 measured, 0.074 derived).
+    drive_compliance : float
+        dv/dF (m/(s N), >= 0): the speed the motor loses per newton of
+        traction (:func:`gearmotor_compliance`). On a slope ``s`` uphill along
+        its heading the car drives at ``v - kappa s``, ``kappa =
+        drive_compliance m g`` (:attr:`motor_droop`). 0 (the default): a
+        motor that holds the speed its law sets (docs/dynamics.md, "A motor
+        that slows under load").
     """
 
     mass: float
@@ -59,6 +95,7 @@ class Vehicle:
     lateral_offset: float = 0.0
     C: Optional[float] = None
     epsilon: Optional[float] = None
+    drive_compliance: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -70,6 +107,8 @@ class Vehicle:
         _require("com_offset", self.com_offset, self.com_offset >= 0, "must be >= 0 (m)")
         if self.C is not None:
             _require("C", self.C, 0 <= self.C <= 1, "must lie in [0, 1]")
+        _require("drive_compliance", self.drive_compliance, 0 <= self.drive_compliance <= 100,
+                 "must lie in [0, 100] (m/(s N))")
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "Vehicle":
@@ -90,6 +129,17 @@ class Vehicle:
         if self.epsilon is not None:
             return self.epsilon
         return imbalance(self.com_offset, self.lateral_offset, self.radius)
+
+    @property
+    def motor_droop(self) -> float:
+        """kappa = drive_compliance m g (m/s): the speed lost per unit uphill
+        slope along the heading, ``v = v_law - kappa s``."""
+        return self.drive_compliance * self.mass * GRAVITY
+
+    def motor_load_factor(self, speed: float) -> float:
+        """alpha = kappa / v (dimensionless): ``v (1 - alpha s)`` at the law's
+        speed ``speed`` (m/s)."""
+        return self.motor_droop / speed
 
     @property
     def half_life_revolutions(self) -> float:
