@@ -110,9 +110,13 @@ VEHICLE_KEYS = {
     "heading0": (NUMBER, ANGLE[0], ANGLE[1][:-1] + " from the outward radial direction)"),
     "C": (NUMBER, lambda v: 0 <= v <= 1, "a number in [0, 1]"),
     "epsilon": (NUMBER, lambda v: abs(v) < 1, "a number in (-1, 1)"),
+    "drive_compliance": (NUMBER, *_within(0.0, 100.0, "m/(s N): the speed the motor loses per newton of "
+                                                       "traction, 0 for a motor that holds its speed")),
     "controller": (dict, _any, "a table"),
     "noise": (dict, _any, "a table"),
 }
+# The keys of a vehicle (and a swarm) table that are physics.vehicle.Vehicle's fields.
+MECHANICS = ("mass", "radius", "com_offset", "lateral_offset", "C", "epsilon", "drive_compliance")
 NOISE_KEYS = {  # engine.noise.Noise; docs/scenario.md
     "heading_diffusion": (NUMBER, *_within(0.0, 10.0, "rad^2/s")),
     "speed_jitter": (NUMBER, lambda v: 0 <= v < 1, "a number in [0, 1) (relative standard deviation)"),
@@ -162,6 +166,7 @@ SWARM_KEYS = {
     "lateral_offset": VEHICLE_KEYS["lateral_offset"],
     "C": VEHICLE_KEYS["C"],
     "epsilon": VEHICLE_KEYS["epsilon"],
+    "drive_compliance": VEHICLE_KEYS["drive_compliance"],
     "speed": ((int, float, str), lambda v: v == "circular" if isinstance(v, str) else SPEED[0](v),
               f"{SPEED[1]} or 'circular' (each vehicle at its circular-orbit speed)"),
     "r_min": VEHICLE_KEYS["r0"],
@@ -311,8 +316,7 @@ def _table_knots(ctrl: dict, where: str, source: str) -> tuple:
 def _vehicle(table: dict, k: int, source: str) -> VehicleSetup:
     where = f"vehicle.{k}"
     table = _checked(table, VEHICLE_KEYS, where, source)
-    mech = {key: table[key] for key in ("mass", "radius", "com_offset", "lateral_offset", "C", "epsilon")
-            if key in table}
+    mech = {key: table[key] for key in MECHANICS if key in table}
     if "preset" in table:
         vehicle = Vehicle.preset(table["preset"], **mech)
     else:
@@ -392,8 +396,7 @@ def _swarm(table: dict, membrane: Membrane, listed, duration: float, sample_rate
         swarm.check_memory(count + len(listed), n_samples)
     except ValueError as exc:
         raise ScenarioError(f"{source}: swarm.count = {count} is not allowed: {exc}") from None
-    mech = {key: table[key] for key in ("mass", "radius", "com_offset", "lateral_offset", "C", "epsilon")
-            if key in table}
+    mech = {key: table[key] for key in MECHANICS if key in table}
     try:
         if "preset" in table:
             vehicle = Vehicle.preset(table["preset"], **mech)

@@ -12,14 +12,27 @@ GRAVITY = 9.80665  # m/s^2
 RPM = 2 * math.pi / 60  # rad/s per revolution per minute
 OUNCE_INCH = 0.0070615518  # N m per ounce-force inch
 
-# The heavy car's drive (docs/dynamics.md, "A motor that slows under load").
-# Paper, Materials and methods: a Pololu 120:1 mini plastic gearmotor (4.5 V,
-# 120 RPM, 80 mA) drives both rear wheels through a differential; top speed
-# 0.32 m/s. Pololu's table for this gearmotor (low-power version, at 4.5 V):
-# 120 RPM without load, stall torque 20 oz-in (800 mA).
+# The cars' drives (docs/dynamics.md, "A motor that slows under load").
+# Heavy car (paper, Materials and Methods): a Pololu 120:1 mini plastic
+# gearmotor (4.5 V, 120 RPM, 80 mA) drives both rear wheels through a
+# differential, from a 3.7 V lithium polymer battery; top speed 0.32 m/s.
+# Pololu's table for this gearmotor (low-power motor, at 4.5 V): 120 RPM
+# without load, stall torque 20 oz-in (800 mA).
+PAPER_HEAVY_RATED_VOLTAGE = 4.5           # V: the gearmotor's table
 PAPER_HEAVY_NO_LOAD = 120 * RPM           # rad/s, gearbox output, 4.5 V
 PAPER_HEAVY_STALL = 20 * OUNCE_INCH       # N m, gearbox output, 4.5 V
-PAPER_TOP_SPEED = 0.32                    # m/s, the car's no-load speed at 4.5 V (assumed: see docs)
+PAPER_HEAVY_BATTERY = 3.7                 # V: the battery (paper), the supply at the top speed
+PAPER_TOP_SPEED = 0.32                    # m/s: the heavy car's top speed (paper), on the battery
+# Light car (paper, Materials and Methods): a Pololu micro metal gearmotor,
+# "6 V, low-power, 0.36 A" (the LP 6V motor; the gear ratio is not given),
+# behind a 5 V regulator. Pololu's datasheet, LP 6V at 6 V, 100:1: 130 RPM
+# without load, stall torque 7.4 kg mm; the product of the two, which is what
+# the compliance needs, is 0.92-1.34 W over the ratios 30:1-298:1 (1.0 W at 100:1).
+PAPER_LIGHT_RATED_VOLTAGE = 6.0           # V
+PAPER_LIGHT_NO_LOAD = 130 * RPM           # rad/s, gearbox output, 6 V (100:1)
+PAPER_LIGHT_STALL = 7.4e-3 * GRAVITY    # N m: 7.4 kg mm, 6 V (100:1)
+PAPER_LIGHT_SUPPLY = 5.0                  # V: the regulator
+PAPER_LIGHT_SPEED = 0.11                  # m/s: the light car's speed (paper), taken as its top speed at 5 V
 
 VEHICLE_PRESETS: dict[str, dict[str, float]] = {
     # The heavy car: 165 g, R_v = 5 cm, L_c = 1 cm, so C = 0.074 (paper S1).
@@ -31,22 +44,35 @@ VEHICLE_PRESETS: dict[str, dict[str, float]] = {
 }
 
 
-def gearmotor_compliance(top_speed: float, no_load_speed: float, stall_torque: float) -> float:
-    """dv/dF (m/(s N)): the speed a drive loses per newton of traction.
+def gearmotor_compliance(top_speed: float, no_load_speed: float, stall_torque: float,
+                         voltage_ratio: float = 1.0) -> float:
+    """dv/dF (m/(s N)): the speed a car loses per newton of traction.
 
     A brushed DC gearmotor's speed falls linearly with its torque, from the
-    no-load speed ``no_load_speed`` (rad/s) to zero at ``stall_torque``
-    (N m), both at one supply voltage; another voltage shifts the line, not
-    its slope. Geared (ratio G, wheel radius r_w) so that the no-load speed
-    drives the car at ``top_speed`` (m/s), ``v = G r_w omega`` and the
-    traction is ``F = tau / (G r_w)``: ``dv/dF = (G r_w)^2 omega_nl / tau_stall
-    = top_speed^2 / (omega_nl tau_stall)``, whatever G, r_w and the
-    differential that shares the torque between the wheels.
+    no-load speed ``no_load_speed`` (rad/s) to zero at the stall torque
+    ``stall_torque`` (N m), both given at the motor's rated voltage:
+    ``omega = (V - R I) / k``, ``tau = k I``, so the line's slope
+    ``omega_nl / tau_stall = R / k^2`` is the same at every voltage, which
+    only shifts the line. The drive (gear ratio, wheel radius, the
+    differential that shares the torque between the wheels) turns the
+    output's omega into the car's speed ``v = k_v omega`` and its torque into
+    the traction ``F = tau / k_v``, with ``k_v = top_speed / (voltage_ratio
+    omega_nl)`` for a car whose top speed (no load) is ``top_speed`` (m/s) at
+    ``voltage_ratio`` times the rated voltage. Then
+    ``dv/dF = k_v^2 omega_nl / tau_stall = top_speed^2 / (voltage_ratio^2
+    omega_nl tau_stall)``, whatever the gear ratio and wheels.
     """
-    return top_speed**2 / (no_load_speed * stall_torque)
+    return top_speed**2 / (voltage_ratio**2 * no_load_speed * stall_torque)
 
 
-PAPER_HEAVY_COMPLIANCE = gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL)
+PAPER_HEAVY_COMPLIANCE = gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL,
+                                              PAPER_HEAVY_BATTERY / PAPER_HEAVY_RATED_VOLTAGE)
+PAPER_LIGHT_COMPLIANCE = gearmotor_compliance(PAPER_LIGHT_SPEED, PAPER_LIGHT_NO_LOAD, PAPER_LIGHT_STALL,
+                                              PAPER_LIGHT_SUPPLY / PAPER_LIGHT_RATED_VOLTAGE)
+#: dv/dF (m/(s N)) of each vehicle preset's drive, from the hardware above
+#: (Vehicle.drive_compliance; docs/dynamics.md). Not part of the presets:
+#: the default car's motor holds its speed.
+PAPER_COMPLIANCE = {"paper-heavy": PAPER_HEAVY_COMPLIANCE, "paper-light": PAPER_LIGHT_COMPLIANCE}
 
 
 def turning_constant(com_offset: float, radius: float) -> float:

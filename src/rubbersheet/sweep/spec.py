@@ -49,7 +49,7 @@ START_KEYS = {"r0": float, "phi0": math.radians, "heading0": math.radians}
 
 UNITS = {"radius": "m", "lam": "m", "areal_density": "kg/m^2", "cap_radius": "m", "depression": "m",
          "mass": "kg", "com_offset": "m", "lateral_offset": "m", "speed": "m/s", "r0": "m",
-         "phi0": "degree", "heading0": "degree", "C": "1", "epsilon": "1", "gain": "1", "v0": "m/s",
+         "phi0": "degree", "heading0": "degree", "C": "1", "epsilon": "1", "drive_compliance": "m/(s N)", "gain": "1", "v0": "m/s",
          "gamma0": "degree", "duration": "s", "sample_rate": "Hz", "rtol": "1"}
 
 
