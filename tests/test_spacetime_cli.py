@@ -15,7 +15,8 @@ from rubbersheet.physics.vehicle import Vehicle
 from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw
 
 runner = CliRunner()
-KEYS = {"name", "ell", "r_turning", "r_circular", "precession_deg_quadrature", "precession_deg_perturbative"}
+KEYS = {"name", "ell", "r_turning", "r_circular", "precession_deg_quadrature", "precession_deg_perturbative",
+        "notes"}
 
 SCENARIO = """
 [membrane]
@@ -83,6 +84,25 @@ def test_json_has_exactly_the_keys_and_the_library_values(json_run):
     assert blind["ell"] == pytest.approx(0.2 * 0.5)               # K = 0: ell = v r0 sin(90 deg)
     assert blind["r_turning"] is None and blind["r_circular"] == []
     assert blind["precession_deg_quadrature"] is None and blind["precession_deg_perturbative"] is None
+    assert heavy["notes"] == [] and blind["notes"] == []
+
+
+def test_a_motor_that_slows_under_load_is_named_and_its_spacetime_is_the_level_speed_s(tmp_path):
+    """The spacetime of a car whose speed depends on its heading is that of
+    its level-ground speed; the command says so on stderr and in --json."""
+    one = SCENARIO.split("[[vehicle]]")
+    text = one[0] + "[[vehicle]]" + one[1].replace("heading0 = 75.0", "heading0 = 75.0\ndrive_compliance = 0.0853") \
+        + "[run]\nduration = 2.0\n"
+    result = runner.invoke(app, ["spacetime", str(write(tmp_path, text)), "--json", "-o", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    (motor,) = json.loads(result.stdout)["vehicles"]
+    (note,) = motor["notes"]
+    assert "depends on its heading" in note and "0.2 m/s" in note and "alpha = 0.69" in note
+    assert "motor slows under load" in " ".join(result.stderr.split())
+    plain = runner.invoke(app, ["spacetime", str(write(tmp_path, text.replace("drive_compliance = 0.0853\n", ""),
+                                                        "plain.toml")), "--json", "-o", str(tmp_path / "p")])
+    (level,) = json.loads(plain.stdout)["vehicles"]
+    assert {k: v for k, v in motor.items() if k != "notes"} == {k: v for k, v in level.items() if k != "notes"}
 
 
 def test_figures_are_written_for_each_vehicle(json_run):

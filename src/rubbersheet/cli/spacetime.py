@@ -77,6 +77,7 @@ def predict(membrane, setup):
         "r_circular": [float(o.radius) for o in circular],
         "precession_deg_quadrature": _deg(p.precession_quadrature),
         "precession_deg_perturbative": _deg(p.precession_perturbative),
+        "notes": _caveats(setup),
     }
     return st, p, record
 
@@ -139,6 +140,13 @@ def _caveats(setup) -> list:
     if setup.vehicle.bias != 0:
         notes.append(f"epsilon = {setup.vehicle.bias:.3g}: the mapping onto geodesics holds for epsilon = 0 "
                      "(the path in the figure drifts from the geodesic)")
+    droop = setup.vehicle.motor_droop
+    if droop != 0:
+        notes.append(f"its motor slows under load (kappa = {droop:.3g} m/s per unit slope, alpha = "
+                     f"{droop / setup.speed.nominal_speed:.3g}): its speed depends on its heading, not only on "
+                     "its position, and the spacetime (S7: a speed that depends on the position only) uses "
+                     f"the level-ground speed {setup.speed.nominal_speed:g} m/s; exact on circular orbits, "
+                     "approximate on the others (docs/spacetime.md)")
     return notes
 
 
@@ -162,7 +170,7 @@ def spacetime(
     for k, setup in enumerate(scenario.vehicles):
         st, p, record = predict(scenario.membrane, setup)
         records.append(record)
-        for note in _caveats(setup):
+        for note in record["notes"]:
             err.print(f"[yellow]note:[/] {setup.name}: {note}", highlight=False, soft_wrap=True)
         if k < FIGURE_LIMIT:
             stem = f"{scenario_file.stem}-{_file_stem(setup.name, used)}"

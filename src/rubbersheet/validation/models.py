@@ -14,7 +14,7 @@ import dataclasses
 import re
 
 from ..physics.membrane import SLOPE_MODELS, Membrane
-from ..physics.vehicle import VEHICLE_PRESETS, Vehicle
+from ..physics.vehicle import PAPER_COMPLIANCE, VEHICLE_PRESETS, Vehicle
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,6 +86,10 @@ MODELS = {
                      "the car (its own dent counted once), constant speed"),
     "height-profile": Model("height-profile", "height-profile",
                             description="the gradient of the car's height z_i(r_i) on the exact annulus"),
+    "motor": Model("motor", "tilt", tuple((f"{car}.drive_compliance", value) for car, value in
+                                          sorted(PAPER_COMPLIANCE.items())),
+                   description="the default with the cars' motors slowing under load, v = v0 - kappa s, "
+                   "kappa = (dv/dF) m g from the gearmotors' torque-speed lines (docs/dynamics.md)"),
 }
 
 
