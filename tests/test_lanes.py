@@ -11,6 +11,7 @@ from rubbersheet import Membrane
 from rubbersheet.engine import builtin
 from rubbersheet.engine.fields import MembraneField
 from rubbersheet.engine.lanes import LANES, n_chunks
+from rubbersheet.engine.layout import MOTOR
 from rubbersheet.engine.simulate import STOP_REASONS, initial_state, pack_vehicles, terminal_flags
 from rubbersheet.physics import speed
 from rubbersheet.physics.vehicle import Vehicle
@@ -71,6 +72,20 @@ def test_paper_sheets_every_outcome_with_samples_and_apsides():
 def test_speed_laws_that_read_the_tilt_on_the_disc(law):
     y0s, shared, table, terminal = _inputs("paper-flat", LANES + 3, law, seed=1, vehicle=LIGHT)
     _compare(y0s, shared, table, terminal, 30.0, np.zeros(0))
+
+
+def test_a_motor_that_slows_under_load():
+    """The motor's droop (the table's MOTOR column) reaches every lane: on the
+    capped sheet, where lone cars climb and descend, lanes and one run agree
+    bit for bit, and the end states differ from those without the motor."""
+    motor = Vehicle.preset("paper-heavy", drive_compliance=0.0853)
+    y0s, shared, table, terminal = _inputs("paper-D9.6", LANES + 3, speed.constant(0.2), seed=4, vehicle=motor)
+    assert np.all(table[:, MOTOR] == motor.motor_droop)
+    _, batch = _compare(y0s, shared, table, terminal, 20.0, np.linspace(0.0, 20.0, 41))
+    plain = table.copy()
+    plain[:, MOTOR] = 0.0
+    _, without = _compare(y0s, shared, plain, terminal, 20.0, np.linspace(0.0, 20.0, 41))
+    assert not np.array_equal(batch[4], without[4])
 
 
 def test_no_events_loose_tolerance_given_first_step_and_max_steps():
