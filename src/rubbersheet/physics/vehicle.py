@@ -9,6 +9,30 @@ from typing import Optional
 from .membrane import _finite, _require
 
 GRAVITY = 9.80665  # m/s^2
+RPM = 2 * math.pi / 60  # rad/s per revolution per minute
+OUNCE_INCH = 0.0070615518  # N m per ounce-force inch
+
+# The cars' drives (docs/dynamics.md, "A motor that slows under load").
+# Heavy car (paper, Materials and Methods): a Pololu 120:1 mini plastic
+# gearmotor (4.5 V, 120 RPM, 80 mA) drives both rear wheels through a
+# differential, from a 3.7 V lithium polymer battery; top speed 0.32 m/s.
+# Pololu's table for this gearmotor (low-power motor, at 4.5 V): 120 RPM
+# without load, stall torque 20 oz-in (800 mA).
+PAPER_HEAVY_RATED_VOLTAGE = 4.5           # V: the gearmotor's table
+PAPER_HEAVY_NO_LOAD = 120 * RPM           # rad/s, gearbox output, 4.5 V
+PAPER_HEAVY_STALL = 20 * OUNCE_INCH       # N m, gearbox output, 4.5 V
+PAPER_HEAVY_BATTERY = 3.7                 # V: the battery (paper), the supply at the top speed
+PAPER_TOP_SPEED = 0.32                    # m/s: the heavy car's top speed (paper), on the battery
+# Light car (paper, Materials and Methods): a Pololu micro metal gearmotor,
+# "6 V, low-power, 0.36 A" (the LP 6V motor; the gear ratio is not given),
+# behind a 5 V regulator. Pololu's datasheet, LP 6V at 6 V, 100:1: 130 RPM
+# without load, stall torque 7.4 kg mm; the product of the two, which is what
+# the compliance needs, is 0.92-1.34 W over the ratios 30:1-298:1 (1.0 W at 100:1).
+PAPER_LIGHT_RATED_VOLTAGE = 6.0           # V
+PAPER_LIGHT_NO_LOAD = 130 * RPM           # rad/s, gearbox output, 6 V (100:1)
+PAPER_LIGHT_STALL = 7.4e-3 * GRAVITY    # N m: 7.4 kg mm, 6 V (100:1)
+PAPER_LIGHT_SUPPLY = 5.0                  # V: the regulator
+PAPER_LIGHT_SPEED = 0.11                  # m/s: the light car's speed (paper), taken as its top speed at 5 V
 
 VEHICLE_PRESETS: dict[str, dict[str, float]] = {
     # The heavy car: 165 g, R_v = 5 cm, L_c = 1 cm, so C = 0.074 (paper S1).
@@ -18,6 +42,37 @@ VEHICLE_PRESETS: dict[str, dict[str, float]] = {
     # sheet at r = 0.2 m, where the paper started it (docs/dynamics.md).
     "paper-light": dict(mass=0.045, radius=0.04, com_offset=0.005, lateral_offset=0.0),
 }
+
+
+def gearmotor_compliance(top_speed: float, no_load_speed: float, stall_torque: float,
+                         voltage_ratio: float = 1.0) -> float:
+    """dv/dF (m/(s N)): the speed a car loses per newton of traction.
+
+    A brushed DC gearmotor's speed falls linearly with its torque, from the
+    no-load speed ``no_load_speed`` (rad/s) to zero at the stall torque
+    ``stall_torque`` (N m), both given at the motor's rated voltage:
+    ``omega = (V - R I) / k``, ``tau = k I``, so the line's slope
+    ``omega_nl / tau_stall = R / k^2`` is the same at every voltage, which
+    only shifts the line. The drive (gear ratio, wheel radius, the
+    differential that shares the torque between the wheels) turns the
+    output's omega into the car's speed ``v = k_v omega`` and its torque into
+    the traction ``F = tau / k_v``, with ``k_v = top_speed / (voltage_ratio
+    omega_nl)`` for a car whose top speed (no load) is ``top_speed`` (m/s) at
+    ``voltage_ratio`` times the rated voltage. Then
+    ``dv/dF = k_v^2 omega_nl / tau_stall = top_speed^2 / (voltage_ratio^2
+    omega_nl tau_stall)``, whatever the gear ratio and wheels.
+    """
+    return top_speed**2 / (voltage_ratio**2 * no_load_speed * stall_torque)
+
+
+PAPER_HEAVY_COMPLIANCE = gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL,
+                                              PAPER_HEAVY_BATTERY / PAPER_HEAVY_RATED_VOLTAGE)
+PAPER_LIGHT_COMPLIANCE = gearmotor_compliance(PAPER_LIGHT_SPEED, PAPER_LIGHT_NO_LOAD, PAPER_LIGHT_STALL,
+                                              PAPER_LIGHT_SUPPLY / PAPER_LIGHT_RATED_VOLTAGE)
+#: dv/dF (m/(s N)) of each vehicle preset's drive, from the hardware above
+#: (Vehicle.drive_compliance; docs/dynamics.md). Not part of the presets:
+#: the default car's motor holds its speed.
+PAPER_COMPLIANCE = {"paper-heavy": PAPER_HEAVY_COMPLIANCE, "paper-light": PAPER_LIGHT_COMPLIANCE}
 
 
 def turning_constant(com_offset: float, radius: float) -> float:
@@ -51,6 +106,13 @@ class Vehicle:
     C, epsilon : float, optional
         Measured values that override the ones derived from the geometry
         (paper: C = 0.073 +- 0.001 measured, 0.074 derived).
+    drive_compliance : float
+        dv/dF (m/(s N), >= 0): the speed the motor loses per newton of
+        traction (:func:`gearmotor_compliance`). On a slope ``s`` uphill along
+        its heading the car drives at ``v - kappa s``, ``kappa =
+        drive_compliance m g`` (:attr:`motor_droop`). 0 (the default): a
+        motor that holds the speed its law sets (docs/dynamics.md, "A motor
+        that slows under load").
     """
 
     mass: float
@@ -59,6 +121,7 @@ class Vehicle:
     lateral_offset: float = 0.0
     C: Optional[float] = None
     epsilon: Optional[float] = None
+    drive_compliance: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -70,6 +133,8 @@ class Vehicle:
         _require("com_offset", self.com_offset, self.com_offset >= 0, "must be >= 0 (m)")
         if self.C is not None:
             _require("C", self.C, 0 <= self.C <= 1, "must lie in [0, 1]")
+        _require("drive_compliance", self.drive_compliance, 0 <= self.drive_compliance <= 100,
+                 "must lie in [0, 100] (m/(s N))")
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "Vehicle":
@@ -90,6 +155,17 @@ class Vehicle:
         if self.epsilon is not None:
             return self.epsilon
         return imbalance(self.com_offset, self.lateral_offset, self.radius)
+
+    @property
+    def motor_droop(self) -> float:
+        """kappa = drive_compliance m g (m/s): the speed lost per unit uphill
+        slope along the heading, ``v = v_law - kappa s``."""
+        return self.drive_compliance * self.mass * GRAVITY
+
+    def motor_load_factor(self, speed: float) -> float:
+        """alpha = kappa / v (dimensionless): ``v (1 - alpha s)`` at the law's
+        speed ``speed`` (m/s)."""
+        return self.motor_droop / speed
 
     @property
     def half_life_revolutions(self) -> float:
