@@ -23,11 +23,17 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.optimize import brentq
 
+from ..physics.vehicle import (PAPER_HEAVY_BATTERY, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_RATED_VOLTAGE,
+                               PAPER_HEAVY_STALL, PAPER_TOP_SPEED, gearmotor_compliance)
 from .claims import Claim, load_claims, score, select
 from .measures import Context
 from .models import Model
 
 SCAN_POINTS = 25
+HEAVY_COMPLIANCE_RANGE = (
+    gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL, 1.0),
+    gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL,
+                         PAPER_HEAVY_BATTERY / PAPER_HEAVY_RATED_VOLTAGE))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +56,11 @@ PARAMETERS = (
     Parameter("paper-light.com_offset", "light-r0.20", 0.002, 0.012, "m",
               "L_c of the light car, not in the paper: between 2 mm and 12 mm ahead of the axle, inside its "
               "4 cm radius and no further forward than 1.2 times the heavy car's", points=49),
+    Parameter("paper-heavy.drive_compliance", "cohesion-time-m21-1.30", HEAVY_COMPLIANCE_RANGE[0],
+              HEAVY_COMPLIANCE_RANGE[1], "m/(s N)",
+              "dv/dF of the heavy car's drive (docs/dynamics.md, a motor that slows under load): its gearmotor's "
+              "torque-speed line with the car's 0.32 m/s top speed reached at the rated 4.5 V (the least) or at "
+              "the battery's 3.7 V (the most)", points=13),
 )
 
 
