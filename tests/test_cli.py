@@ -13,29 +13,6 @@ from rubbersheet.io.trajectory import read_netcdf
 
 runner = CliRunner()
 
-GOOD = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "a"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[[vehicle]]
-name = "b"
-preset = "paper-light"
-speed = 0.2
-r0 = 0.9
-phi0 = 180.0
-heading0 = 80.0
-
-[run]
-duration = 5.0
-"""
-
 
 def write(tmp_path, text, name="scenario.toml"):
     path = tmp_path / name
@@ -58,13 +35,12 @@ def test_demo_writes_trajectory_and_figure_and_prints_pure_json(tmp_path):
     assert not list(tmp_path.glob(".*part"))
 
 
-def test_simulate_coupled_scenario(tmp_path):
-    path = write(tmp_path, GOOD)
-    result = runner.invoke(app, ["simulate", str(path), "-o", str(tmp_path / "out"), "--json"])
+def test_simulate_coupled_scenario(two_cars, out_dir):
+    result = runner.invoke(app, ["simulate", str(two_cars), "-o", str(out_dir), "--json"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert [v["name"] for v in summary["vehicles"]] == ["a", "b"]
-    ds = read_netcdf(tmp_path / "out" / "scenario.nc")
+    ds = read_netcdf(out_dir / "two.nc")
     assert list(ds.vehicle.values) == ["a", "b"]
     assert float(ds.x.sel(vehicle="b")[0]) == pytest.approx(-0.9)
     assert float(ds.heading.sel(vehicle="b")[0]) == pytest.approx(math.radians(180 + 80 - 360))
@@ -83,10 +59,10 @@ def test_simulate_coupled_scenario(tmp_path):
     (('preset = "paper-D13.9"', 'preset = "paper-D13.9"\nslope = "paper"'),
      ["membrane.slope", "paper", "height-profile"]),
 ])
-def test_bad_scenarios_exit_2_with_one_message_and_no_output(tmp_path, change, words):
+def test_bad_scenarios_exit_2_with_one_message_and_no_output(tmp_path, two_cars_text, change, words):
     old, new = change
-    assert old in GOOD
-    path = write(tmp_path, GOOD.replace(old, new, 1))
+    assert old in two_cars_text
+    path = write(tmp_path, two_cars_text.replace(old, new, 1))
     out = tmp_path / "out"
     result = runner.invoke(app, ["simulate", str(path), "-o", str(out)])
     assert result.exit_code == 2
@@ -97,8 +73,8 @@ def test_bad_scenarios_exit_2_with_one_message_and_no_output(tmp_path, change, w
     assert not out.exists()
 
 
-def test_independent_runs_may_share_a_start():
-    text = GOOD.replace("r0 = 0.9\nphi0 = 180.0", "r0 = 0.6\nphi0 = 3.0") + "coupled = false\n"
+def test_independent_runs_may_share_a_start(two_cars_text):
+    text = two_cars_text.replace("r0 = 0.9\nphi0 = 180.0", "r0 = 0.6\nphi0 = 3.0") + "coupled = false\n"
     scenario = scenario_io.parse(text)
     assert not scenario.coupled and len(scenario.vehicles) == 2
 
@@ -135,10 +111,10 @@ def test_membrane_command_shows_the_tilt_or_the_height_profile(tmp_path):
     assert not (tmp_path / "c").exists()
 
 
-def test_scenario_selects_the_slope_model():
-    text = GOOD.replace('preset = "paper-D13.9"', 'preset = "paper-D13.9"\nslope = "height-profile"', 1)
+def test_scenario_selects_the_slope_model(two_cars_text):
+    text = two_cars_text.replace('preset = "paper-D13.9"', 'preset = "paper-D13.9"\nslope = "height-profile"', 1)
     assert scenario_io.parse(text).membrane.slope == "height-profile"
-    assert scenario_io.parse(GOOD).membrane.slope == "tilt"
+    assert scenario_io.parse(two_cars_text).membrane.slope == "tilt"
 
 
 def test_interrupted_write_leaves_nothing(tmp_path):

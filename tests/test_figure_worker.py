@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
 import rubbersheet
 from rubbersheet.cli import app
@@ -25,7 +24,6 @@ from rubbersheet.io.trajectory import read_netcdf
 
 SRC = str(Path(rubbersheet.__file__).resolve().parent.parent)
 PNG = b"\x89PNG\r\n\x1a\n"
-from test_cli import GOOD as SCENARIO  # noqa: E402  (two cars, 5 s; one scenario text for the CLI tests)
 
 
 def assert_group_gone(process):
@@ -86,9 +84,9 @@ def demo_run(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def simulate_run(tmp_path_factory):
+def simulate_run(tmp_path_factory, two_cars_text):
     cwd = tmp_path_factory.mktemp("simulate")
-    (cwd / "two.toml").write_text(SCENARIO)
+    (cwd / "two.toml").write_text(two_cars_text)
     return cwd, command(["simulate", "two.toml", "-o", "out"], cwd, flags=["-X", "importtime"])
 
 
@@ -185,26 +183,25 @@ def test_a_worker_that_fails_is_reported_in_one_line_without_a_traceback(tmp_pat
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["demo.nc"]
 
 
-def test_a_worker_that_cannot_start_leaves_the_figure_to_this_process(tmp_path, monkeypatch):
+def test_a_worker_that_cannot_start_leaves_the_figure_to_this_process(tmp_path, monkeypatch, runner):
     def no_process(*args, **kwargs):
         raise OSError("no processes here")
 
     monkeypatch.setattr(figures_mod.subprocess, "Popen", no_process)
     assert FigureWorker.spawn() is None
     monkeypatch.setattr(FigureWorker, "start", classmethod(lambda cls: cls.spawn()))
-    result = CliRunner().invoke(app, ["demo", "-o", str(tmp_path)])
+    result = runner.invoke(app, ["demo", "-o", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.nc", "demo.png"] and is_png(tmp_path / "demo.png")
 
 
-def test_with_matplotlib_loaded_the_figure_is_drawn_here(tmp_path):
+def test_with_matplotlib_loaded_the_figure_is_drawn_here(two_cars, out_dir, runner):
     import matplotlib.pyplot  # noqa: F401
 
     assert FigureWorker.start() is None
-    (tmp_path / "two.toml").write_text(SCENARIO)
-    result = CliRunner().invoke(app, ["simulate", str(tmp_path / "two.toml"), "-o", str(tmp_path / "out")])
+    result = runner.invoke(app, ["simulate", str(two_cars), "-o", str(out_dir)])
     assert result.exit_code == 0, result.output
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["two.nc", "two.png"]
+    assert sorted(p.name for p in out_dir.iterdir()) == ["two.nc", "two.png"]
 
 
 @pytest.fixture

@@ -2,7 +2,8 @@
 
 The tests of the semantics shared with rubbersheet.engine.dop853 (events,
 samples, batch, wrapper) run on both modules (parameter ``M``); the DOP853
-specific ones are in test_dop853.py, which reuses this file's right-hand sides.
+specific ones are in test_dop853.py; both take their shared right-hand sides
+from odes.py.
 Few distinct right-hand sides, so few numba specialisations: each (rhs,
 events, argument types) combination compiles ``integrate`` once (~2-3 s).
 """
@@ -17,9 +18,10 @@ from scipy.integrate import solve_ivp
 from rubbersheet.engine import dop853 as P
 from rubbersheet.engine import dopri as D
 
+from odes import INF, log_slope, lotka, riccati, riccati_exact
+
 NONE = np.zeros(0, dtype=np.bool_)
 EMPTY = np.zeros(0)
-INF = np.array([np.inf])  # riccati without NaN cutoff
 
 
 @nb.njit
@@ -37,25 +39,6 @@ def osc_events(t, y, shared, run, out):
     out[3] = y[1]  # v = 0: exactly 0 at t0, must not fire there
 
 
-@nb.njit
-def riccati(t, y, shared, run, dydt):
-    """y' = -t y^2: y = 1 / (t^2/2 + 1/y0) from t = 0; NaN from t = run[0] on
-    (one right-hand side for the smooth, the blow-up and the NaN tests)."""
-    dydt[0] = -t * y[0] * y[0] if t < run[0] else np.nan
-
-
-def riccati_exact(t, t0, y0):
-    return 1.0 / ((t * t - t0 * t0) / 2.0 + 1.0 / y0)
-
-
-@nb.njit
-def lotka(t, y, shared, run, dydt):
-    """Lotka–Volterra; shared = (coefficients,), run unused."""
-    a, b, c, d = shared[0]
-    dydt[0] = a * y[0] - b * y[0] * y[1]
-    dydt[1] = -c * y[1] + d * y[0] * y[1]
-
-
 # The integrator modules sharing the API (and the tests marked with this parameter).
 MODULES = pytest.mark.parametrize("M", [pytest.param(D, id="dopri5"), pytest.param(P, id="dop853")])
 
@@ -65,10 +48,6 @@ def run_osc(t_end, *, omega2=1.0, threshold=0.5, y0=(1.0, 0.0), terminal=(0, 0, 
     return M.integrate(osc, osc_events, np.array(y0, float), 0.0, t_end, (),
                        np.array([omega2, threshold]), sample_times, rtol, atol,
                        np.array(terminal, np.bool_), max_steps, 1e-12, first_step)
-
-
-def log_slope(x, y):
-    return np.polyfit(np.log(x), np.log(y), 1)[0]
 
 
 # ------------------------------------------------------------------ order
@@ -113,6 +92,7 @@ def test_tableau_and_dense_order_conditions():
     assert np.allclose(_continuous_weights(1.0), b5, atol=1e-15, rtol=0)
 
 
+@pytest.mark.slow
 def test_fixed_step_convergence_order_5():
     T = 3.0
     Ns = np.array([60, 85, 120, 170, 240])
@@ -124,6 +104,7 @@ def test_fixed_step_convergence_order_5():
     assert abs(order - 5.0) < 0.3, order
 
 
+@pytest.mark.slow
 def test_dense_output_order_4():
     # Local error of the interpolant at mid-step, from the exact state: O(h^5),
     # i.e. order 4 (the step's own local error is O(h^6)).

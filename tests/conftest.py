@@ -1,0 +1,111 @@
+"""Shared fixtures of the tests: the paper's sheets and cars, their fields, a
+small two-car scenario, a command-line runner and a temporary output folder.
+
+The default run (``pytest -q``) leaves out the tests marked ``slow``
+(convergence orders, fine meshes, long ensembles, the engine's entry points
+that only they compile); ``pytest -q -m slow`` runs those (pyproject.toml;
+CI runs both).
+"""
+
+import pytest
+
+TWO_CARS = """
+[membrane]
+preset = "paper-D13.9"
+
+[[vehicle]]
+name = "a"
+preset = "paper-heavy"
+speed = 0.2
+r0 = 0.6
+heading0 = 90.0
+
+[[vehicle]]
+name = "b"
+preset = "paper-light"
+speed = 0.2
+r0 = 0.9
+phi0 = 180.0
+heading0 = 80.0
+
+[run]
+duration = 5.0
+"""
+"""Two coupled cars (heavy and light) on the paper's D = 13.9 cm sheet for 5 s."""
+
+
+@pytest.fixture(scope="session")
+def annulus():
+    """The paper's loaded sheet: ``Membrane.preset("paper-D13.9")`` (R = 1.2 m, cap, D = 13.9 cm)."""
+    from rubbersheet.physics.membrane import Membrane
+
+    return Membrane.preset("paper-D13.9")
+
+
+@pytest.fixture(scope="session")
+def disc():
+    """The paper's sheet without the central load: ``Membrane.preset("paper-flat")``."""
+    from rubbersheet.physics.membrane import Membrane
+
+    return Membrane.preset("paper-flat")
+
+
+@pytest.fixture(scope="session")
+def heavy():
+    """The paper's heavy car (165 g), ``Vehicle.preset("paper-heavy")``."""
+    from rubbersheet.physics.vehicle import Vehicle
+
+    return Vehicle.preset("paper-heavy")
+
+
+@pytest.fixture(scope="session")
+def light():
+    """The paper's light car (45 g), ``Vehicle.preset("paper-light")``."""
+    from rubbersheet.physics.vehicle import Vehicle
+
+    return Vehicle.preset("paper-light")
+
+
+@pytest.fixture(scope="session")
+def annulus_field(annulus):
+    """The engine's field of :func:`annulus` (a built-in field: the cached entry points)."""
+    from rubbersheet.engine.fields import MembraneField
+
+    return MembraneField(annulus)
+
+
+@pytest.fixture(scope="session")
+def disc_field(disc):
+    """The engine's field of :func:`disc`."""
+    from rubbersheet.engine.fields import MembraneField
+
+    return MembraneField(disc)
+
+
+@pytest.fixture(scope="session")
+def two_cars_text():
+    """The text of :data:`TWO_CARS`, a scenario file of two coupled cars for 5 s."""
+    return TWO_CARS
+
+
+@pytest.fixture
+def two_cars(tmp_path):
+    """:data:`TWO_CARS` written to ``two.toml`` in the test's temporary folder (its path)."""
+    path = tmp_path / "two.toml"
+    path.write_text(TWO_CARS)
+    return path
+
+
+@pytest.fixture
+def out_dir(tmp_path):
+    """A folder for a command's outputs, ``out`` in the test's temporary folder
+    (not created: the commands create their own)."""
+    return tmp_path / "out"
+
+
+@pytest.fixture(scope="session")
+def runner():
+    """typer's ``CliRunner`` for invoking ``rubbersheet.cli.app`` in this process."""
+    from typer.testing import CliRunner
+
+    return CliRunner()
