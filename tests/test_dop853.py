@@ -1,10 +1,11 @@
 """Tests of the compiled DOP853 integrator (rubbersheet.engine.dop853).
 
 Same API as rubbersheet.engine.dopri: the tests of the shared semantics
-(events, samples, batch, wrapper) run on both modules in test_integrator.py,
-whose right-hand sides are reused here. Here the tableau (order conditions),
-the orders 8 / 7 of the step and of the dense output, the comparison with
-SciPy's DOP853 and the DOP853 specific counts and non-finite handling. Few
+(events, samples, batch, wrapper) run on both modules in test_integrator.py;
+both take their right-hand sides from odes.py. Here the tableau (order
+conditions), the orders 8 / 7 of the step and of the dense output (slow set),
+the comparison with SciPy's DOP853 and the DOP853 specific counts and
+non-finite handling. Few
 distinct right-hand sides, so few numba specialisations (~2 s each).
 """
 
@@ -14,10 +15,12 @@ import math
 
 import numba as nb
 import numpy as np
+import pytest
 from scipy.integrate import DOP853, solve_ivp
 
 from rubbersheet.engine import dop853 as P
-from test_integrator import INF, log_slope, lotka, riccati, riccati_exact  # (the same right-hand sides)
+
+from odes import INF, log_slope, lotka, riccati, riccati_exact  # (shared with test_integrator.py)
 
 EMPTY = np.zeros(0)
 
@@ -119,6 +122,7 @@ def test_order_conditions():
 # ------------------------------------------------------------------ order
 
 
+@pytest.mark.slow
 def test_fixed_step_convergence_order_8():
     # Kepler, circular orbit over one period (back to y0), with step sizes
     # giving global errors of 1.5e-7 .. 2.5e-12, above the round-off floor.
@@ -133,6 +137,7 @@ def test_fixed_step_convergence_order_8():
     assert abs(order - 8.0) < 0.5, order
 
 
+@pytest.mark.slow
 def test_dense_output_order_7():
     # Local error of the interpolant inside one step from the exact state:
     # O(h^8), i.e. order 7 (the step's own local error is O(h^9)). Riccati is

@@ -61,6 +61,7 @@ def test_circular_orbit_stays_circular_for_ten_orbits():
     assert run.outcome == ["running"]
 
 
+@pytest.mark.slow
 def test_no_slope_means_a_straight_line():
     @nb.njit
     def level(x, y, t):
@@ -199,6 +200,7 @@ def test_cap_event_is_located_on_the_rim():
     assert abs(r_end - (SHEET.cap_radius + HEAVY.radius)) < 2e-10
 
 
+@pytest.mark.slow
 def test_a_moved_depression_steers_a_car():
     """paper movie S4: a dent pushed across a flat sheet guides the car."""
     from examples.moving_depression import run_example

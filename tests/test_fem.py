@@ -74,6 +74,7 @@ def slope(sols, error):
     return np.polyfit(np.log([s.h for s in sols]), np.log([error(s) for s in sols]), 1)[0]
 
 
+@pytest.mark.slow
 def test_p2_converges_at_third_order():
     """Bare annulus, isoparametric P2: L2 and nodal max error ~ h^3."""
     sols = [bare("paper-D13.9", size) for size in (0.1, COARSE, FINE)]

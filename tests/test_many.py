@@ -148,6 +148,7 @@ def test_engine_kernels_agree_and_the_method_switches_by_n():
     assert swarm.coupling_method(field, 10**5, False) == "per-vehicle"
 
 
+@pytest.mark.slow
 @needs_fmm
 def test_coupled_run_is_the_same_with_direct_sum_and_fmm():
     sheet = DISC
@@ -206,6 +207,7 @@ def test_rigid_groups_move_rigidly_and_a_pair_keeps_its_distance():
     np.testing.assert_allclose(v[0] - w[0], -e * np.dot(w[0] - w[1], e) / 2, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_cohering_cars_go_on_as_one_rigid_pair():
     """Head-on start: they touch after ~0.4 s, then move together at fixed distance."""
     car = Vehicle.preset("paper-heavy")

@@ -77,6 +77,7 @@ def _order(steps, errors):
     return np.polyfit(np.log(steps), np.log(errors), 1)[0]
 
 
+@pytest.mark.slow
 def test_strong_order_is_one_against_a_fine_path():
     """Stochastic Heun with additive heading noise: strong order 1 (Kloeden &
     Platen 1992, sec. 11.1), measured on the bowl with heading and speed noise
@@ -90,6 +91,7 @@ def test_strong_order_is_one_against_a_fine_path():
     assert 0.8 < order < 1.3, (order, err)
 
 
+@pytest.mark.slow
 def test_weak_order_two_on_a_level_sheet():
     """Weak order of E[x(T)] on a level sheet with heading diffusion D:
     closed form v cos psi0 (1 - exp(-D T)) / D. The heading is exact at the
@@ -121,6 +123,7 @@ def test_weak_order_two_on_a_level_sheet():
     assert np.all(np.abs(c.mean(axis=1) - math.exp(-d * duration)) < 4 * c.std(axis=1) / math.sqrt(paths))
 
 
+@pytest.mark.slow
 def test_heading_variance_grows_as_2_d_t_on_a_level_sheet():
     d, trials = 0.02, 1500
     e = simulate_ensemble(LEVEL, [CAR], [(0.0, 0.0, 0.3)], 10.0, [Noise(heading_diffusion=d)], trials=trials,
@@ -136,6 +139,7 @@ def test_heading_variance_grows_as_2_d_t_on_a_level_sheet():
     assert abs(mean_cos - math.exp(-d * 10.0)) < 4 * np.cos(psi[-1]).std() / math.sqrt(trials)
 
 
+@pytest.mark.slow
 def test_speed_jitter_is_an_ou_process():
     """Straight line (no heading noise): x(T) - v T = v int xi dt, whose
     variance is 2 sigma^2 tau^2 (T / tau - 1 + exp(-T / tau))."""
@@ -163,6 +167,7 @@ def test_zero_noise_is_the_deterministic_engine_exactly():
     assert list(e.trial) == [0, 1, 2]
 
 
+@pytest.mark.slow
 def test_the_scheme_without_noise_converges_at_order_two_to_the_engine():
     """Forced through the fixed-step scheme, zero noise leaves Heun's method,
     whose global error is O(h^2) against the adaptive engine (rtol 1e-11)."""

@@ -12,6 +12,9 @@ from rubbersheet.cli import app
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARTIFACTS = Path(os.environ.get("RUBBERSHEET_ARTIFACTS", "test-artifacts"))
 
+# reproduce --quick computes every section of the report (ensembles, the analog, a movie): the slow set
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
