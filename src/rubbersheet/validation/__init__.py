@@ -7,9 +7,10 @@
 - :func:`calibrate`: the parameters the paper does not give, fitted to the training claims.
 """
 
-from .calibrate import PARAMETERS, calibrate, read_parameters
+from .calibration import PARAMETERS, calibrate, read_parameters
 from .claims import APPROXIMATE, Claim, load_claims
 from .models import MODELS, Model, model
-from .scorecard import summary_line, validate
+from .scorecard import preset_notes, summary_line, validate
 
-__all__ = ["PARAMETERS", "calibrate", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS", "Model", "model", "summary_line", "validate"]
+__all__ = ["PARAMETERS", "calibrate", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS",
+           "Model", "model", "preset_notes", "summary_line", "validate"]
