@@ -197,6 +197,9 @@ def test_cli_design_writes_its_outputs(tmp_path):
     assert summary["eccentric"]["max_error_m"] < 1e-3
     for name in ("speed-table.csv", "design.toml", "design.png", "design.json", "speed-table-eccentric.csv"):
         assert (tmp_path / name).stat().st_size > 0
+    # --json lists every file written, design.json too, and the folder holds nothing else
+    assert sorted(summary["files"]) == sorted(str(p) for p in tmp_path.iterdir()) and \
+        str(tmp_path / "design.json") in summary["files"] and summary["figure"] == str(tmp_path / "design.png")
     sc = scenarios.load(tmp_path / "design.toml")
     assert sc.vehicles[0].speed.kernel is speed_laws.table_speed
     bad = CliRunner().invoke(app, ["design", "-o", str(tmp_path), "--target", "import os"])

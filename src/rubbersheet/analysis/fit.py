@@ -4,9 +4,11 @@
 membrane constant lambda and each trajectory's speed) whose simulated paths
 best match measured ones: least squares on the positions, every simulation
 started from its measured trajectory's first state (position and heading,
-refined as nuisance parameters unless ``align="start"``). The uncertainties
+refined as nuisance parameters unless ``align="start"``). The standard errors
 come from the Jacobian at the optimum, scaled by the residuals' correlation
-length (analysis.apsides.correlation_length).
+length (analysis.apsides.correlation_length). Results are keyed by
+parameter name: the shared ones in ``values``, the centre per source file,
+the speed and start per trajectory.
 
 :func:`fit_membrane` fits the bare sheet (paper S8.1, eq. freeSln) to a
 measured point cloud: the centre, the height of the frame and lambda given R,
@@ -38,7 +40,9 @@ MISSING_PENALTY = 0.5  # m: residual where the simulated car has already stopped
 @dataclasses.dataclass(frozen=True)
 class Measured:
     """One measured trajectory as the fit uses it: times from 0 (s), positions
-    (n, 2) in the sheet frame (m), its start (x0, y0, heading) and speed."""
+    (n, 2) in the sheet frame (m), its start (x0, y0, heading) and speed;
+    ``centre`` (m): where that frame's origin lies in its file's frame (the
+    centre prepare chose)."""
 
     name: str
     source: str
@@ -47,6 +51,7 @@ class Measured:
     start: tuple[float, float, float]
     speed: float
     frame_rate: float
+    centre: tuple[float, float] = (0.0, 0.0)
 
 
 def measured_from_track(track: xr.Dataset, duration: Optional[float] = None) -> Measured:
@@ -68,24 +73,34 @@ def measured_from_track(track: xr.Dataset, duration: Optional[float] = None) -> 
     rate = float(track.attrs.get("frame_rate", 1.0 / np.median(np.diff(t))))
     source = str(track.attrs.get("source", ""))
     name = f"{source}[{track.attrs.get('vehicle', '')}]"
+    centre = (float(track.attrs.get("centre_x", 0.0)), float(track.attrs.get("centre_y", 0.0)))
     return Measured(name, source, t[keep], np.column_stack([track["x"].values[keep], track["y"].values[keep]]),
-                    start, v, rate)
+                    start, v, rate, centre)
 
 
 @dataclasses.dataclass(frozen=True)
 class VehicleFit:
-    """Result of :func:`fit_vehicle`: fitted ``values`` and standard
-    ``errors`` by parameter name (``C``, ``epsilon``, ``lam``, ``speed[k]``,
-    ``x0[k]``, ``y0[k]``, ``heading0[k]``, ``centre_x[s]``, ``centre_y[s]``
-    for source s), the fitted vehicle and membrane,
-    the rms position residual (m), and per trajectory the measured and
-    simulated paths for the figure; ``at_bound``: the parameters whose
-    estimate stopped at a bound of the search (C in [1e-4, 1], epsilon in
-    [-0.9, 0.9], lam in [0.05, 1000] m, speed within 0.05 to 20 times the
-    measured one): not estimates, the data ask for more."""
+    """Result of :func:`fit_vehicle`, keyed by parameter name.
+
+    ``values`` and ``se`` (standard errors): the shared parameters fitted
+    (``C``, ``epsilon``, ``lam``); ``centres``: per source file, the sheet's
+    centre found (``x``, ``y`` and their ``x_se``, ``y_se``, m, in the
+    file's levelled frame; ``shift_x``, ``shift_y``: its move from the
+    centre prepare gave; ``fitted`` False when held); ``trajectories``: per
+    trajectory its ``name``, ``source``, ``speed`` (m/s; ``speed_se``,
+    ``speed_fitted``) and start ``x0``, ``y0`` (m, sheet frame),
+    ``heading0`` (rad) with their standard errors. Also the fitted vehicle
+    and membrane, the rms position residual (m), and per trajectory the
+    measured and simulated paths for the figure; ``at_bound``: the
+    parameters whose estimate stopped at a bound of the search (C in
+    [1e-4, 1], epsilon in [-0.9, 0.9], lam in [0.05, 1000] m, a speed within
+    0.05 to 20 times the measured one, named ``speed of NAME``): not
+    estimates, the data ask for more."""
 
     values: dict
-    errors: dict
+    se: dict
+    centres: list
+    trajectories: list
     vehicle: Vehicle
     membrane: Membrane
     rms: float
@@ -98,14 +113,41 @@ class VehicleFit:
     evaluations: int
     at_bound: tuple = ()
 
-    def as_dict(self) -> dict:
-        def num(v):
-            return None if not math.isfinite(v) else float(v)
+    @property
+    def errors(self) -> dict:
+        """The old name of :attr:`se`."""
+        return self.se
 
-        return dict(values={k: num(v) for k, v in self.values.items()},
-                    errors={k: num(v) for k, v in self.errors.items()}, rms=num(self.rms), n=self.n,
-                    success=self.success, message=self.message, evaluations=self.evaluations,
-                    trajectories=[m.name for m in self.measured], at_bound=list(self.at_bound))
+    def as_dict(self) -> dict:
+        """JSON: an estimate at a bound of the search is null in ``values``
+        (``se``, a trajectory's ``speed``) and listed in ``at_bound``, with
+        where it stopped and why in ``not_estimated``."""
+        stopped = set(self.at_bound)
+
+        def estimate(name, v):
+            return None if name in stopped else _num(v)
+
+        trajectories = []
+        for t in self.trajectories:
+            row = {k: _num(v) if isinstance(v, float) else v for k, v in t.items()}
+            if f"speed of {t['name']}" in stopped:
+                row.update(speed=None, speed_se=None)
+            trajectories.append(row)
+        speeds = {f"speed of {t['name']}": t["speed"] for t in self.trajectories}
+        not_estimated = {name: dict(stopped_at=_num(self.values.get(name, speeds.get(name, math.nan))),
+                                    reason="stopped at a bound of the search: the paths ask for a value "
+                                           "outside it (check the membrane and vehicle given)")
+                         for name in self.at_bound}
+        return dict(values={k: estimate(k, v) for k, v in self.values.items()},
+                    se={k: estimate(k, v) for k, v in self.se.items()},
+                    centres=[{k: _num(v) if isinstance(v, float) else v for k, v in c.items()} for c in self.centres],
+                    trajectories=trajectories, rms=_num(self.rms), n=self.n, success=self.success,
+                    message=self.message, evaluations=self.evaluations, at_bound=list(self.at_bound),
+                    not_estimated=not_estimated)
+
+
+def _num(v):
+    return None if v is None or not math.isfinite(v) else float(v)
 
 
 BOUND_TOLERANCE = 1e-3  # of a parameter's scale: closer to a bound than this is "at the bound"
@@ -223,15 +265,48 @@ def fit_vehicle(tracks: Sequence, membrane: Membrane, vehicle: Vehicle, *,
     car, sheet, speeds, starts, shifts = unpack(sol.x)
     simulated = [path + shift for path, shift in
                  zip(_simulate_paths(sheet, car, measured, starts, speeds, rtol), shifts)]
-    values = dict(zip(names, (float(v) for v in sol.x)))
-    errors = dict(zip(names, (float(e) for e in err)))
-    for k, v in enumerate(speeds):  # report the speed used even when not fitted
-        values.setdefault(f"speed[{k}]", v)
-        errors.setdefault(f"speed[{k}]", math.nan)
-    at_bound = tuple(n for n, v, active, s, lo, hi in zip(names, sol.x, sol.active_mask, scale, lower, upper)
+    flat = dict(zip(names, (float(v) for v in sol.x)))
+    flat_se = dict(zip(names, (float(e) for e in err)))
+    at_bound = tuple(_public_name(n, measured) for n, v, active, s, lo, hi in
+                     zip(names, sol.x, sol.active_mask, scale, lower, upper)
                      if active != 0 or min(abs(v - lo), abs(hi - v)) <= BOUND_TOLERANCE * s)
-    return VehicleFit(values, errors, car, sheet, float(np.sqrt(np.mean(res**2))), int(res.size), corr,
+    shared = [n for n in ("C", "epsilon", "lam") if n in flat]
+    return VehicleFit({n: flat[n] for n in shared}, {n: flat_se[n] for n in shared},
+                      _centres(sources, measured, flat, flat_se),
+                      _trajectories(measured, flat, flat_se, speeds, starts),
+                      car, sheet, float(np.sqrt(np.mean(res**2))), int(res.size), corr,
                       measured, simulated, bool(sol.success), str(sol.message), int(sol.nfev), at_bound)
+
+
+def _public_name(name, measured):
+    """``speed[k]`` -> ``speed of NAME``; shared names unchanged."""
+    if "[" not in name:
+        return name
+    base, k = name.rstrip("]").split("[")
+    return f"{base} of {measured[int(k)].name}"
+
+
+def _centres(sources, measured, flat, flat_se) -> list:
+    """Per source, the sheet's centre in its file's frame: prepare's plus the fitted shift."""
+    out = []
+    for s, source in enumerate(sources):
+        origin = next(m.centre for m in measured if m.source == source)
+        sx, sy = flat.get(f"centre_x[{s}]", 0.0), flat.get(f"centre_y[{s}]", 0.0)
+        out.append(dict(source=source, x=origin[0] + sx, y=origin[1] + sy,
+                        x_se=flat_se.get(f"centre_x[{s}]", math.nan), y_se=flat_se.get(f"centre_y[{s}]", math.nan),
+                        shift_x=sx, shift_y=sy, fitted=f"centre_x[{s}]" in flat))
+    return out
+
+
+def _trajectories(measured, flat, flat_se, speeds, starts) -> list:
+    """Per trajectory: its speed (fitted or the measured median) and start, with standard errors."""
+    out = []
+    for k, (m, v, start) in enumerate(zip(measured, speeds, starts)):
+        out.append(dict(name=m.name, source=m.source, speed=float(v), speed_se=flat_se.get(f"speed[{k}]", math.nan),
+                        speed_fitted=f"speed[{k}]" in flat, x0=float(start[0]), y0=float(start[1]),
+                        heading0=float(start[2]), x0_se=flat_se.get(f"x0[{k}]", math.nan),
+                        y0_se=flat_se.get(f"y0[{k}]", math.nan), heading0_se=flat_se.get(f"heading0[{k}]", math.nan)))
+    return out
 
 
 def _split(res, measured):
@@ -251,14 +326,14 @@ SPREAD_BIN = 0.05  # m
 
 @dataclasses.dataclass(frozen=True)
 class MembraneFit:
-    """The bare sheet fitted to measured heights: ``lam`` (m) and its error,
+    """The bare sheet fitted to measured heights: ``lam`` (m) and its standard error ``lam_se``,
     ``centre`` (m) and ``frame_height`` (m, the frame's z in the data's
     frame), the rms residual (m); per radial bin ``r``: the azimuthal mean of
     the measured heights relative to the frame, the fitted profile, and the
     spread (standard deviation over azimuth) as a fraction of D."""
 
     lam: float
-    lam_err: float
+    lam_se: float
     centre: tuple[float, float]
     frame_height: float
     rms: float
@@ -270,6 +345,11 @@ class MembraneFit:
     membrane: Membrane
 
     @property
+    def lam_err(self) -> float:
+        """The old name of :attr:`lam_se`."""
+        return self.lam_se
+
+    @property
     def max_spread_fraction(self) -> float:
         s = self.spread_fraction[np.isfinite(self.spread_fraction)]
         return float(s.max()) if s.size else math.nan
@@ -278,7 +358,7 @@ class MembraneFit:
         def nums(a):
             return [None if not math.isfinite(v) else float(v) for v in a]
 
-        return dict(lam=self.lam, lam_err=self.lam_err, centre=list(self.centre), frame_height=self.frame_height,
+        return dict(lam=self.lam, lam_se=_num(self.lam_se), centre=list(self.centre), frame_height=self.frame_height,
                     rms=self.rms, n=self.n, r=nums(self.r), spread_fraction=nums(self.spread_fraction),
                     max_spread_fraction=self.max_spread_fraction)
 
@@ -331,9 +411,9 @@ def fit_membrane(points, radius: float, cap_radius: float, depression: float, *,
     dof = max(1, len(res) - len(sol.x))
     try:
         cov = np.linalg.inv(sol.jac.T @ sol.jac) * (res @ res / dof)
-        lam_err = float(math.exp(log_lam) * math.sqrt(abs(cov[-2, -2])))
+        lam_se = float(math.exp(log_lam) * math.sqrt(abs(cov[-2, -2])))
     except np.linalg.LinAlgError:
-        lam_err = math.inf
+        lam_se = math.inf
     sheet = base.replace(lam=float(math.exp(log_lam)))
     x, y = pts[:, 0] - cx, pts[:, 1] - cy
     r = np.hypot(x, y)
@@ -353,6 +433,6 @@ def fit_membrane(points, radius: float, cap_radius: float, depression: float, *,
             mean.append(math.nan)
             spread.append(math.nan)
         fitted.append(float(sheet.bare_height(centres[-1], 0.0)))
-    return MembraneFit(float(math.exp(log_lam)), lam_err, (float(cx), float(cy)), float(z_frame),
+    return MembraneFit(float(math.exp(log_lam)), lam_se, (float(cx), float(cy)), float(z_frame),
                        float(np.sqrt(np.mean(res[inside] ** 2))), int(inside.sum()), np.array(centres),
                        np.array(mean), np.array(fitted), np.array(spread), sheet)

@@ -3,14 +3,12 @@ app by :mod:`rubbersheet.cli`."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from ..io.citation import with_citation
-from .common import Commands, check_output_file, err, out, reports_bad_input
+from .common import Commands, check_output_file, err, exit_interrupted, out, print_json, reports_bad_input
 
 command = Commands()
 
@@ -43,6 +41,9 @@ def sweep(
     from ..sweep.spec import SweepError
 
     if list_presets:
+        if as_json:
+            print_json(dict(presets={p.name: p.description for p in PRESETS.values()}), [])
+            return
         for p in PRESETS.values():
             out.print(f"{p.name:8s} {p.description}", highlight=False)
         return
@@ -56,9 +57,8 @@ def sweep(
         result = run_sweep(spec, output, scheduler=scheduler, resume=resume, yes=yes, chunk_size=chunk_size,
                            progress=not as_json and err)
     except KeyboardInterrupt:
-        err.print(f"interrupted: finished chunks are in {journal_path(output)}; run again with --resume "
-                  "to finish the sweep", highlight=False)
-        raise typer.Exit(130) from None
+        exit_interrupted(f"interrupted: finished chunks are in {journal_path(output)}; run again with --resume "
+                         "to finish the sweep")
     figure = None
     if chosen:
         from ..io.files import save_figure
@@ -73,7 +73,7 @@ def sweep(
 
         summary["notes"] = preset_notes(chosen.name)
     if as_json:
-        print(json.dumps(with_citation(summary)))
+        print_json(summary, [result.path] + ([] if figure is None else [figure]))
         return
     if result.n_invalid:
         point, message = result.invalid[0]

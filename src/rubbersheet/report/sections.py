@@ -24,6 +24,7 @@ from ..physics.membrane import Membrane
 from ..physics.vehicle import GRAVITY, Vehicle, imbalance, turning_constant
 from .html import ModelRow, Row, Section
 from .movies import movie_section
+from .scorecard import scorecard_section
 
 import matplotlib.pyplot as plt  # noqa: E402
 
@@ -129,8 +130,9 @@ def turning_constant_section(ctx: Context) -> Section:
     rows = [
         Row("C = L_c^2 / (L_c^2 + R_v^2/2), L_c = 1 cm, R_v = 5 cm", "0.074 (S1)", f"{c:.4f}", "agrees"),
         Row("C measured from k against tilt", "0.073 +- 0.001 (S1, Fig. vehicleMech c)",
-            "0.074 (geometry; measured values can be set with C = ...)", "agrees",
-            "within 1.5 % of the measured value"),
+            f"{c:.4f} (geometry; measured values can be set with C = ...)", "differs",
+            "1.5 % above the measured value, just outside its error bar: the measured C is the training claim "
+            "of the heavy car's L_c (rubbersheet calibrate: about 9.9 mm)"),
         Row("tilt at r = 0.6 m", "about 10 deg is typical (S1)", f"{np.interp(0.6, r, tilt):.1f} deg", "differs",
             "the model's tilt is smaller than the measured one (the first section's table has the evidence)"),
     ]
@@ -155,7 +157,7 @@ def circular_orbits(ctx: Context) -> Section:
             "new" if name != "paper-D13.9" else "differs")
         rows.append(Row(f"circular orbit r_c, heavy car, v = 0.2 m/s, D = {100 * depth:.1f} cm",
                         paper, text, agreement))
-    ax.set(xlabel="r (m)", ylabel="1/m", ylim=(0, 8), title="circular orbits: k(r_c)/v^2 = 1/r_c")
+    ax.set(xlabel="r (m)", ylabel="k/v^2 and 1/r (1/m)", ylim=(0, 8), title="circular orbits: k(r_c)/v^2 = 1/r_c")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return Section("circular", "Circular orbits for each depression", "main text; Fig. precession a; Fig. prograde b",
@@ -231,7 +233,8 @@ def eccentricity_decay(ctx: Context) -> Section:
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.semilogy(mid / (2 * math.pi), amp, "o", ms=3, label="simulated apsis amplitude")
     ax.semilogy(mid / (2 * math.pi), amp[0] * np.exp(-eps * (mid - mid[0]) / 2), "k--", label="exp(-eps phi / 2)")
-    ax.set(xlabel="revolutions", ylabel="(r_apo - r_peri) / 2 (m)", title="eccentricity decay, Delta B = 6 mm")
+    ax.set(xlabel="angle travelled phi / 2 pi (revolutions)", ylabel="(r_apo - r_peri) / 2 (m)",
+           title="eccentricity decay, Delta B = 6 mm")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     theory = 2 * math.log(2) / eps / (2 * math.pi)
@@ -271,7 +274,8 @@ def fem_heights(ctx: Context) -> Section:
         errors[name] = np.nanmax(rel)
         ax.semilogy(ys, rel, "o-", label=name)
     ax.axhline(1e-3, color="k", ls="--", label="paper's bound 1e-3")
-    ax.set(xlabel="y of the blue vehicle (m), x = 0.2 m", ylabel="relative error of z",
+    ax.set(xlabel="y of the moving vehicle at x = 0.2 m (m); the other at (-0.5, 0.3) m",
+           ylabel="relative error |z - z_FEM| / |z_FEM| (dimensionless)",
            title="closed form against finite elements, two vehicles")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -305,7 +309,8 @@ def light_car(ctx: Context) -> Section:
     side.plot(r, turning_strength(m, car, r) / v**2, label="light car k/v^2 (v = 0.11 m/s)")
     side.plot(r, turning_strength(m, HEAVY, r) / V_HEAVY**2, label="heavy car k/v^2 (v = 0.2 m/s)")
     side.plot(r, 1 / r, "k--", label="1/r")
-    side.set(xlabel="r (m)", ylim=(0, 12), title="k decreasing at r_c gives prograde precession")
+    side.set(xlabel="r (m)", ylabel="k/v^2 and 1/r (1/m)", ylim=(0, 12),
+             title="k decreasing at r_c gives prograde precession")
     side.legend(fontsize=8)
     side.grid(alpha=0.3)
     ours = ("no bound orbit" if prec is None else f"{math.degrees(prec):+.0f} deg") + f" ({run.outcome[0]})"
@@ -368,7 +373,7 @@ def light_car_spread(ctx: Context) -> Section:
         if det_prec is not None:
             hist.axvline(math.degrees(det_prec), color=colour, ls="--", label=f"no noise, {slope}")
         n_cap = e.run.outcome.count("cap")
-        ours = ("-" if prec["mean"] is None else f"{prec['mean']:+.0f} +- {prec['std'] or 0:.0f} deg") + (
+        ours = ("-" if prec["mean"] is None else f"{prec['mean']:+.0f} +- {prec['spread'] or 0:.0f} deg") + (
             f" over the {prec['n']} of {trials} trials with two periapsides ({n_cap} reached the cap)")
         without = ("no bound orbit: the run without noise reaches the cap at "
                    f"{det.t_end[0]:.0f} s" if det.outcome[0] == "cap" else
@@ -384,7 +389,8 @@ def light_car_spread(ctx: Context) -> Section:
                         "(the prograde figure's) is assumed"))
     hist.axvspan(22 - 16, 22 + 16, color="tab:orange", alpha=0.25, label="paper: +22 +- 16 deg (5 trials)")
     hist.axvline(22, color="tab:orange")
-    hist.set(xlabel="precession per radial period (deg)", ylabel="trials", title="spread over trials")
+    hist.set(xlabel="precession per radial period (deg)", ylabel="number of trials",
+             title="spread over trials")
     hist.legend(fontsize=7)
     rows.append(Row("noise of the light car", "not measured; the paper blames sensitivity to small perturbations",
                     f"heading diffusion D = {LIGHT_HEADING_DIFFUSION:g} rad^2/s (rms heading drift "
@@ -886,5 +892,6 @@ def slope_models(ctx: Context) -> Section:
 
 
 SECTIONS.insert(0, slope_models)
+SECTIONS.insert(0, scorecard_section)  # report/scorecard.py: the report opens with `rubbersheet validate`
 
 SECTIONS += [movie_section]  # report/movies.py: the paper's Movie S2, embedded
