@@ -209,10 +209,11 @@ def test_cli_design_writes_its_outputs(tmp_path):
 def test_the_engine_passes_every_speed_parameter():
     from rubbersheet.engine.dynamics import _speed_params
 
-    run = np.arange(3 * 56, dtype=float)
-    from rubbersheet.engine.layout import NP, SPEED
-    assert NP == SPEED + speed_laws.SPEED_PARAMS
-    assert _speed_params.py_func(run, NP) == tuple(run[NP + SPEED:2 * NP])
+    from rubbersheet.engine.layout import MOTOR, NP, SPEED
+    run = np.arange(3 * NP, dtype=float)
+    # the speed law's parameters, then the motor's droop: the law sees every one of its own and nothing else
+    assert MOTOR == SPEED + speed_laws.SPEED_PARAMS and NP == MOTOR + 1
+    assert _speed_params.py_func(run, NP) == tuple(run[NP + SPEED:NP + MOTOR])
 
 
 def test_a_sweep_turns_the_speed_knob_of_a_designed_table(tmp_path, near):
