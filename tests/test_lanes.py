@@ -139,5 +139,5 @@ def test_parameter_table_of_repeated_and_mixed_vehicles_and_laws():
             want[1], want[2] = 0.0, 1.0  # gain 0
         assert list(row[[MASS, RADIUS, TURNING, BIAS]]) == [vehicle.mass, vehicle.radius, vehicle.turning,
                                                              vehicle.bias]
-        assert np.array_equal(row[SPEED:NP], want)
+        assert np.array_equal(row[SPEED:MOTOR], want) and row[MOTOR] == vehicle.motor_droop
     assert pack_vehicles([], []).shape == (0, NP)

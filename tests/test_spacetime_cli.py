@@ -102,7 +102,11 @@ def test_a_motor_that_slows_under_load_is_named_and_its_spacetime_is_the_level_s
     plain = runner.invoke(app, ["spacetime", str(write(tmp_path, text.replace("drive_compliance = 0.0853\n", ""),
                                                         "plain.toml")), "--json", "-o", str(tmp_path / "p")])
     (level,) = json.loads(plain.stdout)["vehicles"]
-    assert {k: v for k, v in motor.items() if k != "notes"} == {k: v for k, v in level.items() if k != "notes"}
+    # the same spacetime (at the level speed) and the same figures, under the two files' names
+    same = lambda record: {k: v for k, v in record.items() if k not in ("notes", "figures")}
+    assert same(motor) == same(level)
+    assert [Path(f).name.replace("scenario-", "") for f in motor["figures"]] == [
+        Path(f).name.replace("plain-", "") for f in level["figures"]]
 
 
 def test_figures_are_written_for_each_vehicle(json_run):
