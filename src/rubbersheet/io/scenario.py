@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.noise import Noise
+from ..engine.spec import NUMBER, OneOf, RunOptions, RunSpec, VehicleSetup, run_defaults, run_keys, within
 from ..physics import speed as speed_laws
-from ..physics.membrane import PRESETS as MEMBRANE_PRESETS, Membrane
+from ..physics.membrane import PRESETS as MEMBRANE_PRESETS, SLOPE_MODEL_DOCS, SLOPE_MODELS, Membrane
 from ..physics.vehicle import VEHICLE_PRESETS, Vehicle
 from . import speedtable
 
@@ -51,17 +52,6 @@ def did_you_mean(name, choices, prefix: str = "") -> str:
     return f" (did you mean {prefix + near[0]!r}?)" if near else ""
 
 
-class OneOf:
-    """The check of a key whose value is one of a few names: callable as the
-    other checks are, and it knows the names, for :func:`did_you_mean`."""
-
-    def __init__(self, choices):
-        self.choices = tuple(choices)
-
-    def __call__(self, value) -> bool:
-        return value in self.choices
-
-
 class ScenarioError(ValueError):
     """A scenario value that is not allowed."""
 
@@ -70,47 +60,39 @@ def _any(v):
     return True
 
 
-def _within(lo: float, hi: float, unit: str, open_low: bool = False):
-    """``(check, what is allowed)`` of a number in [lo, hi] (or (lo, hi])."""
-    check = (lambda v: lo < v <= hi) if open_low else (lambda v: lo <= v <= hi)
-    return check, f"a number in {'(' if open_low else '['}{lo:g}, {hi:g}] ({unit})"
-
-
-NUMBER = (int, float)
 # Every number has a physically meaningful range (docs/scenario.md, "Ranges"):
 # a tabletop sheet to a large tent, a milligram to a tonne, 0.1 mm/s to 100 m/s, at
 # most a day of simulated time. Outside it the models are not meant to hold
 # and the arithmetic can overflow or stall.
-LENGTH = _within(0.01, 100.0, "m")
-ANGLE = _within(-3600.0, 3600.0, "degrees")
-SPEED = _within(1e-4, 100.0, "m/s")
-MASS = _within(1e-6, 1e3, "kg")
+LENGTH = within(0.01, 100.0, "m")
+ANGLE = within(-3600.0, 3600.0, "degrees")
+SPEED = within(1e-4, 100.0, "m/s")
+MASS = within(1e-6, 1e3, "kg")
 # key: (types, check, what is allowed)
 MEMBRANE_KEYS = {
     "preset": (str, OneOf(MEMBRANE_PRESETS), f"one of {list(MEMBRANE_PRESETS)}"),
     "radius": (NUMBER, *LENGTH),
-    "lam": (NUMBER, *_within(1e-3, 1e6, "m")),
-    "areal_density": (NUMBER, *_within(1e-4, 1e3, "kg/m^2")),
-    "cap_radius": (NUMBER, *_within(0.0, 100.0, "m")),
-    "depression": (NUMBER, *_within(0.0, 10.0, "m")),
+    "lam": (NUMBER, *within(1e-3, 1e6, "m")),
+    "areal_density": (NUMBER, *within(1e-4, 1e3, "kg/m^2")),
+    "cap_radius": (NUMBER, *within(0.0, 100.0, "m")),
+    "depression": (NUMBER, *within(0.0, 10.0, "m")),
     "green": (str, OneOf(("exact", "disc")), "'exact' or 'disc' (the paper's model)"),
-    "slope": (str, OneOf(("tilt", "height-profile")),
-              "'tilt' (the slope of the sheet under the vehicle) or 'height-profile' (the paper's model)"),
+    "slope": (str, OneOf(SLOPE_MODELS), " or ".join(f"{name!r} ({SLOPE_MODEL_DOCS[name]})" for name in SLOPE_MODELS)),
 }
 VEHICLE_KEYS = {
     "name": (str, lambda v: v != "", "a non-empty string"),
     "preset": (str, OneOf(VEHICLE_PRESETS), f"one of {list(VEHICLE_PRESETS)}"),
     "mass": (NUMBER, *MASS),
-    "radius": (NUMBER, *_within(1e-4, 10.0, "m")),
-    "com_offset": (NUMBER, *_within(0.0, 10.0, "m")),
-    "lateral_offset": (NUMBER, *_within(-10.0, 10.0, "m")),
+    "radius": (NUMBER, *within(1e-4, 10.0, "m")),
+    "com_offset": (NUMBER, *within(0.0, 10.0, "m")),
+    "lateral_offset": (NUMBER, *within(-10.0, 10.0, "m")),
     "speed": (NUMBER, *SPEED),
-    "r0": (NUMBER, *_within(0.0, 100.0, "m")),
+    "r0": (NUMBER, *within(0.0, 100.0, "m")),
     "phi0": (NUMBER, *ANGLE),
     "heading0": (NUMBER, ANGLE[0], ANGLE[1][:-1] + " from the outward radial direction)"),
     "C": (NUMBER, lambda v: 0 <= v <= 1, "a number in [0, 1]"),
     "epsilon": (NUMBER, lambda v: abs(v) < 1, "a number in (-1, 1)"),
-    "drive_compliance": (NUMBER, *_within(0.0, 100.0, "m/(s N): the speed the motor loses per newton of "
+    "drive_compliance": (NUMBER, *within(0.0, 100.0, "m/(s N): the speed the motor loses per newton of "
                                                        "traction, 0 for a motor that holds its speed")),
     "controller": (dict, _any, "a table"),
     "noise": (dict, _any, "a table"),
@@ -118,44 +100,28 @@ VEHICLE_KEYS = {
 # The keys of a vehicle (and a swarm) table that are physics.vehicle.Vehicle's fields.
 MECHANICS = ("mass", "radius", "com_offset", "lateral_offset", "C", "epsilon", "drive_compliance")
 NOISE_KEYS = {  # engine.noise.Noise; docs/scenario.md
-    "heading_diffusion": (NUMBER, *_within(0.0, 10.0, "rad^2/s")),
+    "heading_diffusion": (NUMBER, *within(0.0, 10.0, "rad^2/s")),
     "speed_jitter": (NUMBER, lambda v: 0 <= v < 1, "a number in [0, 1) (relative standard deviation)"),
-    "speed_correlation_time": (NUMBER, *_within(0.0, 86400.0, "s", open_low=True)),
+    "speed_correlation_time": (NUMBER, *within(0.0, 86400.0, "s", open_low=True)),
     "bias_std": (NUMBER, lambda v: 0 <= v < 1, "a number in [0, 1)"),
 }
 NUMBERS = (list, lambda v: len(v) >= 2 and all(isinstance(x, NUMBER) and not isinstance(x, bool)
                                                 and math.isfinite(x) for x in v), "a list of at least two numbers")
 CONTROLLER_KEYS = {
-    "kind": (str, OneOf(("tilt", "constant", "table")), "'tilt', 'constant' or 'table'"),
+    "kind": (str, OneOf(speed_laws.LAW_NAMES), " or ".join(repr(name) for name in speed_laws.LAW_NAMES)),
     "gain": (NUMBER, lambda v: 0 <= v <= 100, "a number in [0, 100]"),
     "v0": (NUMBER, *SPEED),
     "gamma0": (NUMBER, lambda v: 0 < v < 90, "a number in (0, 90) (degrees)"),
-    "max_speed": (NUMBER, *_within(1e-4, 100.0, "m/s: the motor's top speed")),
-    "min_speed": (NUMBER, *_within(1e-4, 100.0, "m/s: the motor's lowest speed")),
+    "max_speed": (NUMBER, *within(1e-4, 100.0, "m/s: the motor's top speed")),
+    "min_speed": (NUMBER, *within(1e-4, 100.0, "m/s: the motor's lowest speed")),
     "file": (str, lambda v: v != "", "a speed-table CSV file (relative to the scenario's folder)"),
     "tilts": (NUMBERS[0], NUMBERS[1], NUMBERS[2] + " (degrees, increasing)"),
     "relative_speeds": (NUMBERS[0], NUMBERS[1], NUMBERS[2] + " (v / v0, > 0)"),
     "slopes": (NUMBERS[0], NUMBERS[1], NUMBERS[2] + " (dg/dgamma per degree)"),
 }
-RUN_KEYS = {
-    "duration": (NUMBER, *_within(0.0, 86400.0, "s", open_low=True)),
-    "sample_rate": (NUMBER, *_within(1e-3, 1e4, "Hz")),
-    "rtol": (NUMBER, lambda v: 1e-14 <= v < 1, "a number in [1e-14, 1)"),
-    "coupled": (bool, _any, "true or false"),
-    "stop_on": (list, lambda v: all(s in ("cap", "frame", "contact") for s in v),
-                "a list of 'cap', 'frame', 'contact'"),
-    "contact": (str, OneOf(("stop", "cohere")),
-                "'stop' (contact is an event; it ends the run if in stop_on) or 'cohere' "
-                "(touching vehicles go on as one rigid group)"),
-    "coupling": (str, OneOf(("auto", "direct", "fmm")), "'auto', 'direct' or 'fmm'"),
-    "integrator": (str, OneOf(("auto", "dopri5", "dop853")),
-                   "'auto' (the cheaper at rtol: DOP853 for rtol <= 1e-7), 'dopri5' or 'dop853'"),
-    "seed": (int, lambda v: v >= 0, "an integer >= 0 (the noise's random seed)"),
-    "trials": (int, lambda v: 1 <= v <= 100_000, "an integer in [1, 100000]"),
-    "noise_step": (NUMBER, *_within(1e-6, 0.1, "s, the noisy scheme's fixed step")),
-}
-RUN_DEFAULTS = dict(sample_rate=120.0, rtol=1e-9, coupled=True, stop_on=["cap", "frame", "contact"],
-                    contact="stop", coupling="auto", integrator="auto", seed=0, trials=1, noise_step=1e-3)
+# The [run] table: declared once, in engine.spec.RunOptions
+RUN_KEYS = {name: key.rule for name, key in run_keys().items()}
+RUN_DEFAULTS = run_defaults()
 SWARM_KEYS = {
     "count": (int, lambda v: v >= 1, "an integer >= 1"),
     "name": (str, lambda v: v != "", "a non-empty string (the prefix of the vehicles' names)"),
@@ -178,41 +144,32 @@ SWARM_KEYS = {
 
 
 @dataclasses.dataclass(frozen=True)
-class VehicleSetup:
-    """One vehicle of a scenario: mechanics, speed law, start (SI, radians)."""
-
-    name: str
-    vehicle: Vehicle
-    speed: speed_laws.SpeedLaw
-    r0: float
-    phi0: float
-    heading0: float
-    noise: Noise = Noise()
-
-
-@dataclasses.dataclass(frozen=True)
 class Scenario:
+    """A validated scenario: the run (:attr:`spec`, engine.spec.RunSpec) and
+    where it came from (``text``, ``source``). The run's options read as
+    attributes too (``scenario.duration`` is ``scenario.run.duration``)."""
+
     membrane: Membrane
     vehicles: tuple[VehicleSetup, ...]
-    duration: float
-    sample_rate: float
-    rtol: float
-    coupled: bool
-    stop_on: tuple[str, ...]
+    run: RunOptions
     text: str = ""
     source: str = "<scenario>"
-    contact: str = "stop"
-    coupling: str = "auto"
     swarm_size: int = 0          # the last swarm_size vehicles come from the [swarm] table
-    integrator: str = "auto"
-    seed: int = 0                # the noise (engine.noise): random seed, trials, fixed step (s)
-    trials: int = 1
-    noise_step: float = 1e-3
+
+    def __getattr__(self, name):
+        if name in RUN_KEYS:
+            return getattr(self.run, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def spec(self) -> RunSpec:
+        """The run, as the engine's front door (engine.spec.run) takes it."""
+        return RunSpec(self.membrane, self.vehicles, self.run)
 
     @property
     def noisy(self) -> bool:
         """Whether the run is an ensemble: several trials or any noise."""
-        return self.trials > 1 or any(not v.noise.is_zero for v in self.vehicles)
+        return self.spec.noisy
 
 
 def angle_radians(degrees: float) -> float:
@@ -359,6 +316,7 @@ def from_document(doc: dict, source: str = "<scenario>", text: str = "") -> Scen
     vehicles = tuple(_vehicle(t, k, source) for k, t in enumerate(tables))
     run = {**RUN_DEFAULTS, **_checked(doc.get("run", {}), RUN_KEYS, "run", source)}
     duration = float(_required(run, "duration", "run", source))
+    options = _run_options(run)
     swarm_size = 0
     if "swarm" in doc:
         swarm_vehicles = _swarm(doc["swarm"], membrane, vehicles, duration, float(run["sample_rate"]),
@@ -368,16 +326,21 @@ def from_document(doc: dict, source: str = "<scenario>", text: str = "") -> Scen
     names = [v.name for v in vehicles]
     if len(set(names)) != len(names):
         raise ScenarioError(f"{source}: vehicle names {names[:20]} are not allowed: names must be unique")
-    scenario = Scenario(membrane, vehicles, duration,
-                        float(run["sample_rate"]), float(run["rtol"]), bool(run["coupled"]),
-                        tuple(run["stop_on"]), text, source, str(run["contact"]), str(run["coupling"]),
-                        swarm_size, str(run["integrator"]), int(run["seed"]), int(run["trials"]),
-                        float(run["noise_step"]))
+    scenario = Scenario(membrane, vehicles, options, text, source, swarm_size)
     if scenario.noisy and scenario.contact == "cohere":
         raise ScenarioError(f"{source}: run.contact = 'cohere' is not allowed with noise or trials > 1: "
                             "noisy trials stop at a contact (contact = 'stop')")
     check_start(scenario)
     return scenario
+
+
+def _run_options(run: dict) -> RunOptions:
+    """The checked ``[run]`` table (with its defaults) as RunOptions: numbers
+    as floats, integers as ints (their TOML types were checked)."""
+    def typed(name, value):
+        types = run_keys()[name].types
+        return value if value is None else float(value) if types is NUMBER else value
+    return RunOptions(**{name: typed(name, value) for name, value in run.items()})
 
 
 def _swarm(table: dict, membrane: Membrane, listed, duration: float, sample_rate: float, coupled: bool,

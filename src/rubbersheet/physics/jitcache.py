@@ -22,6 +22,9 @@ from numba.core import caching
 
 PACKAGE = Path(__file__).resolve().parent.parent
 COMPILED_LAYERS = ("physics", "engine", "spacetime")
+# Modules of those layers that no compiled function reads (pure front doors):
+# an edit there must not recompile the engine.
+NOT_COMPILED = ("engine/spec.py",)
 
 
 @functools.lru_cache(maxsize=None)
@@ -31,6 +34,8 @@ def fingerprint(upto: str = COMPILED_LAYERS[-1]) -> str:
     h = hashlib.sha1()
     for layer in COMPILED_LAYERS[:COMPILED_LAYERS.index(upto) + 1]:
         for path in sorted((PACKAGE / layer).glob("*.py")):
+            if f"{layer}/{path.name}" in NOT_COMPILED:
+                continue
             h.update(path.name.encode())
             h.update(path.read_bytes())
     return h.hexdigest()

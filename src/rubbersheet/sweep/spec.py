@@ -29,6 +29,7 @@ import re
 from decimal import Decimal
 from pathlib import Path
 
+from ..engine.spec import run_keys
 from ..io.files import read_text
 from ..io.scenario import (CONTROLLER_KEYS, MEMBRANE_KEYS, NOISE_KEYS, RUN_KEYS, VEHICLE_KEYS, Scenario,
                            ScenarioError, check_start, did_you_mean, from_document, read_toml,
@@ -50,7 +51,10 @@ START_KEYS = {"r0": float, "phi0": math.radians, "heading0": math.radians}
 UNITS = {"radius": "m", "lam": "m", "areal_density": "kg/m^2", "cap_radius": "m", "depression": "m",
          "mass": "kg", "com_offset": "m", "lateral_offset": "m", "speed": "m/s", "r0": "m",
          "phi0": "degree", "heading0": "degree", "C": "1", "epsilon": "1", "drive_compliance": "m/(s N)", "gain": "1", "v0": "m/s",
-         "gamma0": "degree", "duration": "s", "sample_rate": "Hz", "rtol": "1"}
+         "gamma0": "degree"}
+UNITS.update({name: key.unit for name, key in run_keys().items() if key.unit})  # declared in engine.spec
+# the run keys a sweep axis may take (engine.spec.Key.sweepable)
+RUN_AXIS_KEYS = tuple(name for name, key in run_keys().items() if key.sweepable)
 
 
 class SweepError(ValueError):
@@ -269,9 +273,9 @@ def _axis_path(key: str, n_vehicles: int, source: str) -> tuple:
                f"{n_vehicles}; " + ", ".join(k for k in VEHICLE_KEYS if k not in ("name", "controller", "noise"))
                + "); vehicle.<k>.controller.<key> (" + ", ".join(CONTROLLER_KEYS)
                + "); vehicle.<k>.noise.<key> (" + ", ".join(NOISE_KEYS) + "); run.<key> ("
-               + ", ".join(k for k in RUN_KEYS if k != "stop_on") + ")")
+               + ", ".join(RUN_AXIS_KEYS) + ")")
     candidates = ([f"membrane.{k}" for k in MEMBRANE_KEYS]
-                  + [f"run.{k}" for k in RUN_KEYS if k != "stop_on"]
+                  + [f"run.{k}" for k in RUN_AXIS_KEYS]
                   + [f"vehicle.{i}.{k}" for i in range(n_vehicles) for k in VEHICLE_KEYS
                      if k not in ("name", "controller", "noise")]
                   + [f"vehicle.{i}.controller.{k}" for i in range(n_vehicles) for k in CONTROLLER_KEYS]
@@ -280,7 +284,7 @@ def _axis_path(key: str, n_vehicles: int, source: str) -> tuple:
                          + did_you_mean(key, candidates))
     if parts[0] == "membrane" and len(parts) == 2 and parts[1] in MEMBRANE_KEYS:
         return ("membrane", parts[1])
-    if parts[0] == "run" and len(parts) == 2 and parts[1] in RUN_KEYS and parts[1] != "stop_on":
+    if parts[0] == "run" and len(parts) == 2 and parts[1] in RUN_AXIS_KEYS:
         return ("run", parts[1])
     if parts[0] == "vehicle" and len(parts) in (3, 4):
         if not parts[1].isdigit():
@@ -364,6 +368,20 @@ def _axis_values(key: str, spec, source: str) -> tuple:
             raise SweepError(f"{where} repeats the value {v!r}: each value may appear once")
         seen.add(v)
     return values
+
+
+def _as_declared(path: tuple, values: tuple, where: str) -> tuple:
+    """An integer key's values (run.seed, run.trials, run.max_steps) as the
+    integers the schema takes: axis numbers are read as floats; a value with a
+    fraction is refused here."""
+    tables = {"membrane": MEMBRANE_KEYS, "run": RUN_KEYS, "controller": CONTROLLER_KEYS, "noise": NOISE_KEYS}
+    declared = tables.get(path[-2] if path[0] == "vehicle" and len(path) == 4 else path[0], VEHICLE_KEYS)
+    if declared.get(path[-1], (None,))[0] is not int:
+        return values
+    for v in values:
+        if not (isinstance(v, float) and v.is_integer()):
+            raise SweepError(f"{where} value {v!r} is not allowed: must be an integer")
+    return tuple(int(v) for v in values)
 
 
 def _check_axis_values(base: dict, axes: tuple, source: str) -> None:
@@ -466,7 +484,7 @@ def parse_sweep(text: str, source: str = "<sweep>", base_dir=None) -> Sweep:
         if path in paths:
             raise SweepError(f"{source}: axes: {key!r} and {paths[path]!r} name the same key")
         paths[path] = key
-        axes.append(Axis(key, path, _axis_values(key, spec, source)))
+        axes.append(Axis(key, path, _as_declared(path, _axis_values(key, spec, source), f"{source}: axes.{key}")))
     axes = tuple(axes)
     _check_axis_values(base, axes, source)
     times = _separation_times(doc.get("measure", {}), base, axes, len(scenario.vehicles), source)
