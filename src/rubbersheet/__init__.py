@@ -27,6 +27,9 @@ _LAZY = {
     "load_scenario": ("rubbersheet.api", "load_scenario"),
     "polar_starts": ("rubbersheet.api", "polar_starts"),
     "simulate": ("rubbersheet.api", "simulate"),
+    "run_spec": ("rubbersheet.api", "run_spec"),
+    "RunOptions": ("rubbersheet.engine.spec", "RunOptions"),
+    "RunSpec": ("rubbersheet.engine.spec", "RunSpec"),
     "sweep": ("rubbersheet.sweep", None),  # the subpackage, callable as rubbersheet.api.sweep
     "presets": ("rubbersheet.io.presets", None),
 }

@@ -23,7 +23,7 @@ import numpy as np
 from ..engine.simulate import Run as EngineRun
 from ..engine.simulate import polar_starts
 
-__all__ = ["Run", "TrackAnalysis", "analyze", "load_scenario", "polar_starts", "simulate", "sweep"]
+__all__ = ["Run", "TrackAnalysis", "analyze", "load_scenario", "polar_starts", "run_spec", "simulate", "sweep"]
 
 DEFAULT_SPEED = 0.2  # m/s: the engine's constant speed when none is given
 
@@ -150,10 +150,11 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=None, heading0_deg=None, dur
     initial : array (N, 3), optional
         Lab-frame states x (m), y (m), psi (rad) instead of the polar starts.
     options
-        Those of :func:`rubbersheet.engine.simulate.simulate`, with its
-        defaults: ``sample_rate`` (samples per second, Hz; 120), ``rtol``
-        (1e-9), ``atol`` (1e-12), ``stop_on`` (the events that end a run),
-        ``contact``, ``coupling``, ``integrator``, ``max_steps``, ``progress``.
+        The run keys of a scenario's ``[run]`` table (engine.spec.RunOptions,
+        docs/scenario.md), with their defaults: ``sample_rate`` (samples per
+        second, Hz; 120), ``rtol`` (1e-9), ``atol`` (rtol x 1e-3), ``stop_on``
+        (the events that end a run), ``contact``, ``coupling``,
+        ``integrator``, ``max_steps``; and ``progress(fraction)``.
 
     Returns a :class:`Run`. Raises ValueError for bad input, naming the
     parameter (start angles given as ``heading0``/``phi0`` included: they
@@ -165,6 +166,7 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=None, heading0_deg=None, dur
     >>> runs.names, runs.states.shape, runs.outcome
     (['vehicle0', 'vehicle1'], (51, 2, 3), ['running', 'running'])
     """
+    from ..engine.spec import run
     from ..io.scenario import Scenario
 
     _no_radians(options)
@@ -172,39 +174,76 @@ def simulate(sheet, cars=None, *, r0=None, phi0_deg=None, heading0_deg=None, dur
         given = dict(cars=cars, r0=r0, phi0_deg=phi0_deg, heading0_deg=heading0_deg, duration=duration,
                      speed=speed, coupled=coupled, names=names, initial=initial)
         return _simulate_scenario(sheet, [k for k, v in given.items() if v is not None] + sorted(options))
-    from ..engine.fields import MembraneField
-    from ..engine.simulate import simulate as engine_simulate
-    from ..physics.membrane import Membrane
-    from ..physics.vehicle import Vehicle
+    progress = options.pop("progress", None)
+    spec = run_spec(sheet, cars, r0=r0, phi0_deg=phi0_deg, heading0_deg=heading0_deg, duration=duration,
+                    speed=speed, coupled=coupled, names=names, initial=initial, **options)
+    return Run.of(run(spec, progress), [v.name for v in spec.vehicles], duration, [v.speed for v in spec.vehicles])
+
+
+def run_spec(sheet, cars, *, r0=None, phi0_deg=None, heading0_deg=None, duration: Optional[float] = None,
+             speed=None, coupled: Optional[bool] = None, names: Optional[Sequence[str]] = None,
+             initial=None, **options):
+    """The :class:`~rubbersheet.engine.spec.RunSpec` :func:`simulate` runs
+    for these parameters (the same; a Membrane or field, not a scenario):
+    what goes to the engine's front door, :func:`rubbersheet.engine.spec.run`."""
+    from ..engine.spec import RunOptions, RunSpec, VehicleSetup
 
     if duration is None:
         raise ValueError("duration is missing: give the simulated time in seconds, duration=...")
-    field = MembraneField(sheet) if isinstance(sheet, Membrane) else sheet
+    starts = _starts(r0, phi0_deg, heading0_deg, initial)
+    n = len(starts)
+    vehicles, together = _cars(cars, n)
+    coupled = (together or n == 1) if coupled is None else bool(coupled)
+    names = [f"vehicle{k}" for k in range(n)] if names is None else [str(x) for x in names]
+    if len(names) != n:
+        raise ValueError(f"names has {len(names)} entries: need one per run ({n})")
+    setups = tuple(VehicleSetup(name, car, law, math.hypot(x, y), math.atan2(y, x), psi - math.atan2(y, x),
+                                state=(x, y, psi))
+                   for name, car, law, (x, y, psi) in zip(names, vehicles, _speed_laws(speed, n), starts.tolist()))
+    return RunSpec(sheet, setups, RunOptions(duration=duration, coupled=coupled, **_run_options(options)))
+
+
+def _run_options(options: dict) -> dict:
+    """``options`` of :func:`simulate` checked against the run keys it may set."""
+    from ..engine.spec import run_keys
+    from ..io.scenario import did_you_mean
+
+    allowed = [k for k in run_keys() if k not in ("duration", "coupled", "seed", "trials", "noise_step")]
+    for key in options:
+        if key not in allowed:
+            raise ValueError(f"{key} = {options[key]!r} is not allowed: simulate takes the run options "
+                             f"{', '.join(allowed)} and progress" + did_you_mean(key, allowed))
+    return options
+
+
+def _starts(r0, phi0_deg, heading0_deg, initial) -> np.ndarray:
+    """The lab-frame starts (N, 3): x (m), y (m), psi (rad)."""
     if initial is not None and (r0, phi0_deg, heading0_deg) != (None, None, None):
         raise ValueError("initial and r0/phi0_deg/heading0_deg are both given: give polar starts "
                          "(r0, phi0_deg, heading0_deg) or lab-frame states (initial), not both")
     if initial is None and r0 is None:
         raise ValueError("r0 is missing: give the start radius (m), or an array of them")
-    starts = np.array(initial, dtype=float, ndmin=2) if initial is not None else polar_starts(
-        r0, 0.0 if phi0_deg is None else phi0_deg, 90.0 if heading0_deg is None else heading0_deg)
-    n = len(starts)
+    if initial is not None:
+        starts = np.array(initial, dtype=float, ndmin=2)
+        if starts.ndim != 2 or starts.shape[1] != 3:
+            raise ValueError(f"initial has shape {starts.shape}: must be (N, 3), x (m), y (m), psi (rad)")
+        return starts
+    return polar_starts(r0, 0.0 if phi0_deg is None else phi0_deg, 90.0 if heading0_deg is None else heading0_deg)
+
+
+def _cars(cars, n: int) -> tuple[list, bool]:
+    """``(one Vehicle per start, whether they were given as a list)``."""
+    from ..physics.vehicle import Vehicle
+
     if isinstance(cars, Vehicle):
-        vehicles, together = [cars] * n, False
-    elif isinstance(cars, (list, tuple)) and cars and all(isinstance(c, Vehicle) for c in cars):
+        return [cars] * n, False
+    if isinstance(cars, (list, tuple)) and cars and all(isinstance(c, Vehicle) for c in cars):
         if len(cars) != n:
             raise ValueError(f"cars has {len(cars)} vehicles and there are {n} starts: give one car per start, "
                              "or one car (then one independent run per start)")
-        vehicles, together = list(cars), True
-    else:
-        raise ValueError(f"cars = {cars!r} is not allowed: give a Vehicle or a list of Vehicles "
-                         "(rubbersheet.Vehicle.preset('paper-heavy'))")
-    coupled = (together or n == 1) if coupled is None else bool(coupled)
-    names = [f"vehicle{k}" for k in range(n)] if names is None else [str(x) for x in names]
-    if len(names) != n:
-        raise ValueError(f"names has {len(names)} entries: need one per run ({n})")
-    laws = _speed_laws(speed, n)
-    run = engine_simulate(field, vehicles, starts, duration, speeds=laws, coupled=coupled, **options)
-    return Run.of(run, names, duration, laws)
+        return list(cars), True
+    raise ValueError(f"cars = {cars!r} is not allowed: give a Vehicle or a list of Vehicles "
+                     "(rubbersheet.Vehicle.preset('paper-heavy'))")
 
 
 def _simulate_scenario(scenario, given: list) -> Run:

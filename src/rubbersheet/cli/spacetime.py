@@ -87,12 +87,13 @@ def vehicle_paths(scenario, setup, st):
     the sheet's spatial geodesic from the same start."""
     import numpy as np
 
-    from ..engine.fields import MembraneField
-    from ..engine.simulate import initial_state, simulate
+    import dataclasses
 
-    start = initial_state(setup.r0, setup.phi0, setup.heading0)
-    run = simulate(MembraneField(scenario.membrane), [setup.vehicle], [start], scenario.duration,
-                   speeds=[setup.speed], sample_rate=SAMPLE_RATE, rtol=PATH_RTOL, atol=PATH_ATOL)
+    from ..engine.noise import Noise
+    from ..engine.spec import RunOptions, RunSpec, run as run_spec
+
+    alone = RunOptions(duration=scenario.duration, sample_rate=SAMPLE_RATE, rtol=PATH_RTOL, atol=PATH_ATOL)
+    run = run_spec(RunSpec(scenario.membrane, (dataclasses.replace(setup, noise=Noise()),), alone))
     times = run.times
     geo = st.vehicle_geodesic(setup.r0, setup.phi0, setup.heading0, scenario.duration, sample_times=times)
     sheet = st.spatial_geodesic(setup.r0, setup.phi0, setup.heading0, scenario.duration, sample_times=times)

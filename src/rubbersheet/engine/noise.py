@@ -279,7 +279,8 @@ def simulate_ensemble(field, vehicles: Sequence[Vehicle], initial, duration: flo
                       trials: int = 1, seed: int = 0, first_trial: int = 0, step: float = DEFAULT_STEP,
                       speeds=None, sample_rate: float = 120.0, coupled: bool = True,
                       stop_on: Sequence[str] = STOP_REASONS, rtol: float = 1e-9, atol: float = 1e-12,
-                      force_scheme: bool = False, progress=None) -> Ensemble:
+                      max_steps: int = 10_000_000, contact: str = "stop", coupling: str = "auto",
+                      integrator: str = "auto", force_scheme: bool = False, progress=None) -> Ensemble:
     """Trials ``first_trial, ..., first_trial + trials - 1`` of noisy vehicles.
 
     Parameters as :func:`rubbersheet.engine.simulate.simulate` (``duration``
@@ -289,12 +290,14 @@ def simulate_ensemble(field, vehicles: Sequence[Vehicle], initial, duration: flo
     system (``coupled``) or each vehicle alone (each with its own stream).
 
     With no noise at all (every ``Noise.is_zero``) every trial is the
-    deterministic engine's run (adaptive DOPRI5 at ``rtol``, ``atol``),
-    bit for bit; otherwise (or with ``force_scheme``, to measure the scheme's
-    own deterministic error, O(h^2)) the scheme of the module docstring runs.
-    Contacts stop a trial when ``"contact"`` is in ``stop_on``; cohesion
-    (``contact = "cohere"``) is not available with noise. ``progress(fraction)``
-    is called after each trial.
+    deterministic engine's run with these ``rtol``, ``atol``, ``max_steps``,
+    ``contact``, ``coupling`` and ``integrator``, bit for bit; otherwise (or
+    with ``force_scheme``, to measure the scheme's own deterministic error,
+    O(h^2)) the fixed-step scheme of the module docstring runs: it sums the
+    slopes vehicle by vehicle (``coupling = "fmm"`` is refused) and has no
+    adaptive integrator (``integrator`` is not used). Contacts stop a trial
+    when ``"contact"`` is in ``stop_on``; cohesion (``contact = "cohere"``)
+    is refused with noise. ``progress(fraction)`` is called after each trial.
     """
     initial = np.array(initial, dtype=float, ndmin=2)
     n = len(vehicles)
@@ -316,8 +319,10 @@ def simulate_ensemble(field, vehicles: Sequence[Vehicle], initial, duration: flo
         raise ValueError(f"noises has {len(noises)} entries: need one Noise per vehicle ({n})")
     if all(q.is_zero for q in noises) and not force_scheme:
         det = simulate(field, vehicles, initial, duration, speeds=speeds, sample_rate=sample_rate, rtol=rtol,
-                       atol=atol, coupled=coupled, stop_on=stop_on, progress=progress)
+                       atol=atol, coupled=coupled, stop_on=stop_on, max_steps=max_steps, contact=contact,
+                       coupling=coupling, integrator=integrator, progress=progress)
         return _tiled(det, n, trials, first_trial, np.array([v.bias for v in vehicles]))
+    _check_scheme_options(contact, coupling)
     speeds = [constant(0.2)] * n if speeds is None else list(speeds)
     if initial.shape != (n, 3) or not np.all(np.isfinite(initial)):
         raise ValueError(f"initial has shape {initial.shape}: must be finite, ({n}, 3) for {n} vehicles")
@@ -353,6 +358,16 @@ def simulate_ensemble(field, vehicles: Sequence[Vehicle], initial, duration: flo
         if progress:
             progress((k - first_trial + 1) / trials)
     return _assembled(parts, times, n, trials, first_trial, table)
+
+
+def _check_scheme_options(contact: str, coupling: str) -> None:
+    """ValueErrors for what the noisy scheme cannot do: cohesion, the FMM."""
+    if contact != "stop":
+        raise ValueError(f"contact = {contact!r} is not allowed with noise: noisy trials stop at a contact "
+                         "(contact = 'stop')")
+    if coupling not in ("auto", "direct"):
+        raise ValueError(f"coupling = {coupling!r} is not allowed with noise: the noisy scheme sums the "
+                         "slopes vehicle by vehicle ('auto' or 'direct')")
 
 
 def _assembled(parts, times, n, trials, first_trial, table) -> Ensemble:

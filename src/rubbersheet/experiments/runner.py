@@ -12,8 +12,8 @@ import math
 import numpy as np
 
 from ..analysis.summary import summarize
-from ..engine.fields import MembraneField
-from ..engine.simulate import IntegrationError, initial_state, simulate
+from ..engine.simulate import IntegrationError
+from ..engine.spec import run as run_spec, run_ensemble as run_spec_ensemble
 from ..io.citation import with_citation
 from ..io.trajectory import Trajectory
 
@@ -28,17 +28,11 @@ def simulate_scenario(scenario, progress=None):
     ``citation`` is the paper's (:mod:`rubbersheet.io.citation`).
     ``progress(fraction)``: see :func:`~rubbersheet.engine.simulate.simulate`.
     """
-    setups = scenario.vehicles
-    initial = [initial_state(v.r0, v.phi0, v.heading0) for v in setups]
     if scenario.noisy:
         return ensemble_trajectory(scenario, progress)
+    setups = scenario.vehicles
     try:
-        run = simulate(MembraneField(scenario.membrane), [v.vehicle for v in setups], initial,
-                       scenario.duration, speeds=[v.speed for v in setups],
-                       sample_rate=scenario.sample_rate, rtol=scenario.rtol,
-                       atol=scenario.rtol * 1e-3, coupled=scenario.coupled, stop_on=scenario.stop_on,
-                       contact=scenario.contact, coupling=scenario.coupling, progress=progress,
-                       integrator=scenario.integrator)
+        run = run_spec(scenario.spec, progress)
     except IntegrationError as exc:
         raise ValueError(integration_failure(scenario, exc)) from None
     names = [v.name for v in setups]
@@ -60,16 +54,9 @@ def ensemble_trajectory(scenario, progress=None, first_trial: int = 0, trials=No
     variable ``epsilon`` (the imbalance each trial drew); the summary adds
     ``ensemble`` (analysis.ensemble). Returns ``(ensemble, trajectory, summary)``."""
     from ..analysis.ensemble import summarize_ensemble, trial_name
-    from ..engine.noise import simulate_ensemble
 
     setups = scenario.vehicles
-    trials = scenario.trials if trials is None else trials
-    e = simulate_ensemble(MembraneField(scenario.membrane), [v.vehicle for v in setups],
-                          [initial_state(v.r0, v.phi0, v.heading0) for v in setups], scenario.duration,
-                          [v.noise for v in setups], trials=trials, seed=scenario.seed, first_trial=first_trial,
-                          step=scenario.noise_step, speeds=[v.speed for v in setups],
-                          sample_rate=scenario.sample_rate, coupled=scenario.coupled, stop_on=scenario.stop_on,
-                          rtol=scenario.rtol, atol=scenario.rtol * 1e-3, progress=progress)
+    e = run_spec_ensemble(scenario.spec, progress, first_trial, trials)
     names = [trial_name(setups[i].name, k) for k, i in zip(e.trial, e.vehicle)]
     trajectory = Trajectory.from_run(e.run, names, scenario.text)
     trajectory.coords.update(trial=(("vehicle",), np.asarray(e.trial), {}),

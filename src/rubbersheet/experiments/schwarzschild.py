@@ -13,8 +13,7 @@ from scipy.interpolate import CubicSpline
 
 from ..analysis.orbits import precession_per_period
 from ..analysis.summary import saturation
-from ..engine.fields import MembraneField
-from ..engine.simulate import initial_state, simulate
+from ..engine.spec import polar_runs, run as run_spec
 from ..physics.membrane import _require
 from ..spacetime.geodesic import geodesic
 from ..spacetime.schwarzschild import schwarzschild
@@ -46,11 +45,11 @@ def near_circular_precession(design, radii, *, offset: float = OFFSET, periods: 
                                                                    & (radii <= design.r_max * (1 + 1e-9)))),
              f"must lie in the designed range [{design.r_min:.4g}, {design.r_max:.4g}] m")
     laws = [design.law_for(float(r)) for r in radii]
-    starts = [initial_state(float(r) * (1 + offset), 0.0, math.pi / 2) for r in radii]
+    starts = [(float(r) * (1 + offset), 0.0, math.pi / 2) for r in radii]
     duration = (periods + 0.7) * max(_radial_period(design, float(r)) for r in radii)
     sheet = design.sheet
-    run = simulate(MembraneField(sheet.membrane), [sheet.vehicle] * radii.size, starts, duration, speeds=laws,
-                   coupled=False, sample_rate=10.0, rtol=rtol, atol=rtol * 1e-3, stop_on=("cap", "frame"))
+    run = run_spec(polar_runs(sheet.membrane, sheet.vehicle, laws, starts, duration=duration, coupled=False,
+                              sample_rate=10.0, rtol=rtol, stop_on=("cap", "frame")))
     simulated = np.array([np.nan if (p := precession_per_period(a)) is None else p for a in run.apsides])
     target = np.asarray(design.target(radii), dtype=float)
     return dict(radius=radii, target=target, simulated=simulated, difference=simulated - target,
@@ -90,8 +89,8 @@ def eccentric_path(design, *, periods: int = 5, rtol: float = 1e-11) -> dict:
     duration = 1.3 * sweep * ra / v_mean
     law = design.law
     sheet = design.sheet
-    run = simulate(MembraneField(sheet.membrane), [sheet.vehicle], [initial_state(ra, 0.0, math.pi / 2)],
-                   duration, speeds=[law], sample_rate=20.0, rtol=rtol, atol=rtol * 1e-3, stop_on=("cap", "frame"))
+    run = run_spec(polar_runs(sheet.membrane, sheet.vehicle, law, [(ra, 0.0, math.pi / 2)], duration=duration,
+                              sample_rate=20.0, rtol=rtol, stop_on=("cap", "frame")))
     xy = run.states[:, 0, :2]
     xy = xy[np.all(np.isfinite(xy), axis=1)]
     phi = np.unwrap(np.arctan2(xy[:, 1], xy[:, 0]))

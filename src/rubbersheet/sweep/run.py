@@ -11,9 +11,9 @@ Chunks
     platform: the same compiled code).
 Local
     One chunk at a time in this process; inside a chunk the runs that share a
-    membrane, duration, tolerance, stop conditions and speed law go to the
-    engine as one batch (:func:`rubbersheet.engine.simulate.simulate` with
-    ``coupled=False``), which runs them on all cores, handing runs to
+    membrane, run options and speed law go to the
+    engine as one batch (:func:`rubbersheet.engine.spec.run`, with the
+    point's options uncoupled: :func:`lone_options`), which runs them on all cores, handing runs to
     whichever thread is free. Coupled multi-vehicle points are one engine
     call each.
 Dask
@@ -42,8 +42,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
-from ..engine.fields import MembraneField
-from ..engine.simulate import initial_state, simulate
+from ..engine.spec import RunOptions, RunSpec, run as run_spec, run_ensemble as run_spec_ensemble
 from ..io.files import atomic_path
 from ..io.scenario import ScenarioError
 from ..io.trajectory import CITATION
@@ -135,13 +134,12 @@ def chunk_ranges(size: int, chunk_size: int, done=()) -> list[tuple[int, int]]:
 
 def compute_chunk(sweep: Sweep, start: int, stop: int) -> ChunkResult:
     """Run points ``start <= p < stop`` and measure them (arrays with a
-    leading axis of ``stop - start``)."""
-    names = sweep.vehicle_names
-    n_vehicles, times_out = len(names), sweep.separation_times
+    leading axis of ``stop - start``). Every run goes through the engine's
+    front door (engine.spec.run) with its point's RunOptions."""
     ensemble = is_ensemble(sweep)
-    out = measures.empty_results(stop - start, n_vehicles, len(times_out), ensemble)
+    out = measures.empty_results(stop - start, len(sweep.vehicle_names), len(sweep.separation_times), ensemble)
     invalid = []
-    lone = defaultdict(list)       # batch key -> [(row, vehicle index, setup)]
+    lone = defaultdict(list)       # (membrane, RunOptions, speed kernel) -> [(row, vehicle index, setup)]
     pending = {}                   # row -> (scenario, {vehicle index: (states, final, t_end)})
     coupled = []
     templates = {}
@@ -153,60 +151,72 @@ def compute_chunk(sweep: Sweep, start: int, stop: int) -> ChunkResult:
             continue
         if ensemble:
             _noisy_point(out, row, scenario)
-            continue
-        several = len(scenario.vehicles) > 1
-        if several and scenario.coupled:
+        elif len(scenario.vehicles) > 1 and scenario.coupled:
             coupled.append((row, scenario))
-            continue
-        rate = scenario.sample_rate if several else 0.0
-        stop_on = tuple(sorted(set(scenario.stop_on) - {"contact"}))
-        if several:
-            pending[row] = (scenario, {})
-        for k, setup in enumerate(scenario.vehicles):
-            key = (scenario.membrane, scenario.duration, scenario.rtol, stop_on, rate, setup.speed.kernel)
-            lone[key].append((row, k, setup))
-    for (membrane, duration, rtol, stop_on, rate, _), rows in lone.items():
-        setups = [setup for _, _, setup in rows]
+        else:
+            if len(scenario.vehicles) > 1:
+                pending[row] = (scenario, {})
+            options = lone_options(scenario)
+            for k, setup in enumerate(scenario.vehicles):
+                lone[scenario.membrane, options, setup.speed.kernel].append((row, k, setup))
+    _run_lone(out, lone, pending)
+    for row, (scenario, parts) in pending.items():
+        _measure_pairs(out, row, sweep, scenario, parts)
+    for row, scenario in coupled:
+        _coupled_point(out, row, sweep, scenario)
+    return ChunkResult(start, stop, out, invalid)
+
+
+def lone_options(scenario) -> RunOptions:
+    """The options each vehicle of an uncoupled (or one-vehicle) point runs
+    with, alone in a batch of such runs: the point's own, uncoupled, with no
+    contact to stop it, and samples only where pairs of vehicles are measured."""
+    several = len(scenario.vehicles) > 1
+    return dataclasses.replace(scenario.run, coupled=False, sample_rate=scenario.sample_rate if several else 0.0,
+                               stop_on=tuple(sorted(set(scenario.stop_on) - {"contact"})))
+
+
+def _run_lone(out: dict, lone: dict, pending: dict) -> None:
+    """One engine batch per (membrane, options, speed law) of lone runs."""
+    for (membrane, options, _), rows in lone.items():
+        setups = tuple(setup for _, _, setup in rows)
         with _dynamic_schedule():
-            run = simulate(MembraneField(membrane), [s.vehicle for s in setups],
-                           [initial_state(s.r0, s.phi0, s.heading0) for s in setups], duration,
-                           speeds=[s.speed for s in setups], sample_rate=rate, rtol=rtol, atol=rtol * 1e-3,
-                           coupled=False, stop_on=stop_on)
+            run = run_spec(RunSpec(membrane, setups, options))
         for m, (row, k, setup) in enumerate(rows):
             measures.fill_vehicle(out, row, k, run, m, setup.r0)
             if row in pending:
                 pending[row][1][k] = (run.times, run.states[:, m, :2], run.final[m, :2], run.t_end[m])
-    for row, (scenario, parts) in pending.items():
-        times = parts[0][0]
-        positions = np.stack([parts[k][1] for k in range(n_vehicles)], axis=1)
-        finals = np.array([parts[k][2] for k in range(n_vehicles)])
-        t_end = np.array([parts[k][3] for k in range(n_vehicles)])
-        measures.fill_pairs(out, row, times, scenario.sample_rate, positions, finals, t_end,
-                            [v.vehicle.radius for v in scenario.vehicles], sweep.pairs, times_out, math.nan)
-    for row, scenario in coupled:
-        setups = scenario.vehicles
-        # as runner.run_scenario calls the engine (contact and coupling where the scenario has them)
-        options = {key: getattr(scenario, key) for key in ("contact", "coupling") if hasattr(scenario, key)}
-        run = simulate(MembraneField(scenario.membrane), [s.vehicle for s in setups],
-                       [initial_state(s.r0, s.phi0, s.heading0) for s in setups], scenario.duration,
-                       speeds=[s.speed for s in setups], sample_rate=scenario.sample_rate,
-                       rtol=scenario.rtol, atol=scenario.rtol * 1e-3, coupled=True,
-                       stop_on=scenario.stop_on, **options)
-        for k, setup in enumerate(setups):
-            measures.fill_vehicle(out, row, k, run, k, setup.r0)
-        touches = [float(c[0]) for c in getattr(run, "contacts", None) or ()]
-        contact = min(touches) if touches else float(run.t_end[0]) if "contact" in run.outcome else math.nan
-        measures.fill_pairs(out, row, run.times, scenario.sample_rate, run.states[:, :, :2],
-                            run.final[:, :2], run.t_end, [s.vehicle.radius for s in setups], sweep.pairs,
-                            times_out, contact)
-    return ChunkResult(start, stop, out, invalid)
+
+
+def _measure_pairs(out: dict, row: int, sweep: Sweep, scenario, parts: dict) -> None:
+    """The pair measures of an uncoupled point from its vehicles' lone runs."""
+    n_vehicles = len(sweep.vehicle_names)
+    times = parts[0][0]
+    positions = np.stack([parts[k][1] for k in range(n_vehicles)], axis=1)
+    finals = np.array([parts[k][2] for k in range(n_vehicles)])
+    t_end = np.array([parts[k][3] for k in range(n_vehicles)])
+    measures.fill_pairs(out, row, times, scenario.sample_rate, positions, finals, t_end,
+                        [v.vehicle.radius for v in scenario.vehicles], sweep.pairs, sweep.separation_times,
+                        math.nan)
+
+
+def _coupled_point(out: dict, row: int, sweep: Sweep, scenario) -> None:
+    """A coupled point: one engine call, its vehicles' and pairs' measures."""
+    setups = scenario.vehicles
+    run = run_spec(scenario.spec)
+    for k, setup in enumerate(setups):
+        measures.fill_vehicle(out, row, k, run, k, setup.r0)
+    touches = [float(c[0]) for c in getattr(run, "contacts", None) or ()]
+    contact = min(touches) if touches else float(run.t_end[0]) if "contact" in run.outcome else math.nan
+    measures.fill_pairs(out, row, run.times, scenario.sample_rate, run.states[:, :, :2],
+                        run.final[:, :2], run.t_end, [s.vehicle.radius for s in setups], sweep.pairs,
+                        sweep.separation_times, contact)
 
 
 def is_ensemble(sweep: Sweep) -> bool:
     """Whether the sweep's points are ensembles of noisy trials: a noisy base,
-    or an axis over a noise key or the number of trials."""
-    return sweep.base_scenario.noisy or any(
-        "noise" in axis.path or axis.key in ("run.trials", "run.seed") for axis in sweep.axes)
+    or an axis over a noise key or the number of trials (a seed alone adds no noise)."""
+    return sweep.base_scenario.noisy or any("noise" in axis.path or axis.key == "run.trials" for axis in sweep.axes)
 
 
 def _noisy_point(out: dict, row: int, scenario) -> None:
@@ -215,15 +225,10 @@ def _noisy_point(out: dict, row: int, scenario) -> None:
     per-vehicle means and spreads over the trials (measures.fill_ensemble)."""
     from ..analysis.ensemble import NOISY_APSIS_TOLERANCE
     from ..analysis.orbits import clean_apsides
-    from ..engine.noise import simulate_ensemble
 
     setups = scenario.vehicles
-    e = simulate_ensemble(MembraneField(scenario.membrane), [s.vehicle for s in setups],
-                          [initial_state(s.r0, s.phi0, s.heading0) for s in setups], scenario.duration,
-                          [s.noise for s in setups], trials=scenario.trials, seed=scenario.seed,
-                          step=scenario.noise_step, speeds=[s.speed for s in setups], sample_rate=0.0,
-                          coupled=scenario.coupled, stop_on=scenario.stop_on, rtol=scenario.rtol,
-                          atol=scenario.rtol * 1e-3)
+    unsampled = dataclasses.replace(scenario.run, sample_rate=0.0)
+    e = run_spec_ensemble(dataclasses.replace(scenario.spec, options=unsampled))
     e.run.apsides = [clean_apsides(a, NOISY_APSIS_TOLERANCE) for a in e.run.apsides]
     for k, setup in enumerate(setups):
         measures.fill_ensemble(out, row, k, e.run, np.flatnonzero(e.vehicle == k), setup.r0)

@@ -79,17 +79,23 @@ def _circular(ctx, sheet, car, speed):
     return orbits[0] if orbits else None
 
 
-def _batch(ctx, sheet, car, speed, starts, duration=DURATION, lateral_offset=None):
-    """A batch of lone runs from ``starts`` ((r0 m, heading0 deg), ...), no samples."""
-    from ..engine.fields import MembraneField
-    from ..engine.simulate import initial_state, simulate
+def _engine(ctx, sheet, vehicle, starts, speed, noise=None, **options):
+    """The run of ``vehicle`` (an ensemble with ``noise``) from each polar
+    start ((r0 m, heading0 rad), ...) at constant ``speed`` (m/s) on the
+    model's ``sheet``, through the engine's front door (engine.spec.run);
+    ``options``: RunOptions."""
+    from ..engine.spec import polar_runs, run
     from ..physics import speed as speed_laws
 
+    return run(polar_runs(ctx.model.sheet(sheet), vehicle, speed_laws.constant(speed),
+                          [(r0, 0.0, heading0) for r0, heading0 in starts], noise, **options))
+
+
+def _batch(ctx, sheet, car, speed, starts, duration=DURATION, lateral_offset=None):
+    """A batch of lone runs from ``starts`` ((r0 m, heading0 deg), ...), no samples."""
     fields = {} if lateral_offset is None else {"lateral_offset": lateral_offset}
-    vehicle = ctx.model.car(car, **fields)
-    return simulate(MembraneField(ctx.model.sheet(sheet)), [vehicle] * len(starts),
-                    [initial_state(r0, 0.0, math.radians(h)) for r0, h in starts], duration,
-                    speeds=[speed_laws.constant(speed)] * len(starts), sample_rate=0, coupled=False)
+    return _engine(ctx, sheet, ctx.model.car(car, **fields), [(r0, math.radians(h)) for r0, h in starts], speed,
+                   duration=duration, sample_rate=0.0, coupled=False)
 
 
 def _precessions(ctx, sheet, car, speed, starts) -> np.ndarray:
@@ -193,13 +199,9 @@ def _decay(ctx, sheet, car, speed, lateral_offset):
     orbit = _circular(ctx, sheet, car, speed)
     if orbit is None:
         return None
-    from ..engine.fields import MembraneField
-    from ..engine.simulate import initial_state, simulate
-    from ..physics import speed as speed_laws
-
     vehicle = ctx.model.car(car, lateral_offset=lateral_offset)
-    run = simulate(MembraneField(ctx.model.sheet(sheet)), [vehicle], [initial_state(orbit.radius + 0.02, 0.0,
-                   math.pi / 2)], 300.0, speeds=[speed_laws.constant(speed)], sample_rate=20.0)
+    run = _engine(ctx, sheet, vehicle, [(orbit.radius + 0.02, math.pi / 2)], speed, duration=300.0,
+                  sample_rate=20.0)
     aps = clean_apsides(run.apsides[0])
     if len(aps) < 4:
         return None
@@ -240,16 +242,11 @@ def tilt_on_circular_orbit(ctx, sheet, car, speed):
 def sin_theta_departure(ctx, sheet, car, speed, r):
     """a / sin(theta) over headings from the engine's own turning rate at the
     start (a = v dpsi/dt), for a balanced car (paper Fig. vehicleMech b)."""
-    from ..engine.fields import MembraneField
-    from ..engine.simulate import initial_state, simulate
-    from ..physics import speed as speed_laws
-
     headings = np.radians(np.linspace(30.0, 150.0, 7))
     vehicle = ctx.model.car(car, lateral_offset=0.0)
     step = 1e-3
-    run = simulate(MembraneField(ctx.model.sheet(sheet)), [vehicle] * len(headings),
-                   [initial_state(r, 0.0, h) for h in headings], step, speeds=[speed_laws.constant(speed)]
-                   * len(headings), sample_rate=1 / step, coupled=False)
+    run = _engine(ctx, sheet, vehicle, [(r, h) for h in headings], speed, duration=step, sample_rate=1 / step,
+                  coupled=False)
     turn = (run.final[:, 2] - headings) / step
     accel = np.abs(turn) * run.observed[0, :, 1]
     k = accel / np.sin(headings)
@@ -336,15 +333,11 @@ def fem_relative_error(ctx, sheet):
 def _trials(ctx, sheet, car, speed, r0, heading0_deg, trials):
     """Precession (deg) of each noisy trial, None where it has fewer than two periapsides."""
     from ..analysis.ensemble import NOISY_APSIS_TOLERANCE, orbit_measures
-    from ..engine.fields import MembraneField
-    from ..engine.noise import Noise, simulate_ensemble
-    from ..engine.simulate import initial_state
-    from ..physics import speed as speed_laws
+    from ..engine.noise import Noise
 
-    e = simulate_ensemble(MembraneField(ctx.model.sheet(sheet)), [ctx.model.car(car)],
-                          [initial_state(r0, 0.0, math.radians(heading0_deg))], DURATION,
-                          [Noise(LIGHT_HEADING_DIFFUSION)], trials=trials, seed=NOISE_SEED, step=NOISE_STEP,
-                          speeds=[speed_laws.constant(speed)], sample_rate=10.0)
+    e = _engine(ctx, sheet, ctx.model.car(car), [(r0, math.radians(heading0_deg))], speed,
+                Noise(LIGHT_HEADING_DIFFUSION), duration=DURATION, trials=trials, seed=NOISE_SEED,
+                noise_step=NOISE_STEP, sample_rate=10.0)
     return [orbit_measures(e.run.times, e.run.states[:, i, 0], e.run.states[:, i, 1], e.run.apsides[i],
                            NOISY_APSIS_TOLERANCE)["precession_deg"] for i in range(trials)]
 
