@@ -65,7 +65,7 @@ def test_the_builtin_entry_points_are_taken_for_builtin_fields_and_laws():
     simulate(field, [car], [(0.6, 0.0, 1.5)], 0.2, rtol=1e-6, atol=1e-9,
              speeds=[speed.tilt_controller(0.2, 2.0, 0.1)])
     assert builtin.dopri_membrane.signatures  # the cached entry point ran
-    assert [speed.builtin_kind(k) for k, _ in speed.BUILTIN_LAWS] == list(range(len(speed.BUILTIN_LAWS)))
+    assert [speed.builtin_kind(k) for k in speed.BUILT_IN] == list(range(len(speed.BUILTIN_LAWS)))
 
     @numba.njit
     def user(t, tilt, p):

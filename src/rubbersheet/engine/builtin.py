@@ -36,7 +36,7 @@ from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import overload
 
 from ..physics import greens
-from ..physics.speed import BUILTIN_LAWS, READS_TILT, builtin_speed, constant_speed
+from ..physics.speed import BUILT_IN, READS_TILT, builtin_speed, constant_speed
 from . import dop853, dopri, lanes
 from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, rates_at_speed,
                        system_events)
@@ -48,7 +48,7 @@ FIELD_SLOPES = (membrane_slope, grid_slope)
 """The slope kernels of the built-in fields (those with entry points here)."""
 
 SPEED_KIND = 4  # index of the speed law's kind in shared
-CONSTANT_KIND = BUILTIN_LAWS.index((constant_speed, False))
+CONSTANT_KIND = BUILT_IN.index(constant_speed)
 
 # membrane_rhs inlines the speed-law dispatch twice (lone and coupled branch);
 # numba's internal check then names a renamed variable, harmlessly

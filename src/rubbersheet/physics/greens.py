@@ -44,7 +44,9 @@ SHEET_SIZE = 12
 # the tilt of the sheet under it counts the field-point gradient of its own
 # dent's regular part, half of d/dx_i H(x_i, x_i) (G is symmetric); the
 # gradient of the height profile z_i(x_i) (paper eq. analSlnMem) counts all of it.
+# The slope models, declared here once (the scenario's membrane.slope): weight and docs line.
 SLOPE_WEIGHTS = {"tilt": 0.5, "height-profile": 1.0}
+SLOPE_DOCS = {"tilt": "the slope of the sheet under the vehicle", "height-profile": "the paper's model"}
 
 _TRUNCATION = 1e-17  # bound on the first neglected image factor
 

@@ -23,7 +23,8 @@ PAPER_LAM = 6.5  # m, membrane constant (paper S8.1)
 PAPER_AREAL_DENSITY = 0.137  # kg/m^2 (paper S9)
 PAPER_CAP_RADIUS = 0.05  # m
 
-SLOPE_MODELS = tuple(greens.SLOPE_WEIGHTS)  # ("tilt", "height-profile")
+SLOPE_MODELS = tuple(greens.SLOPE_WEIGHTS)  # ("tilt", "height-profile"): declared in physics.greens
+SLOPE_MODEL_DOCS = greens.SLOPE_DOCS
 
 PRESETS: dict[str, dict[str, float]] = {
     **{

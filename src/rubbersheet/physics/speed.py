@@ -131,17 +131,20 @@ def pack(params, min_speed: Optional[float] = None, max_speed: Optional[float] =
     return p
 
 
-# The built-in speed laws, in ONE place: (kernel, whether it reads the tilt).
-# The engine compiles every built-in law into its cached kernels once per
-# machine (engine.builtin) and picks one by its index here, the law's *kind*.
-# A new built-in law is its @njit kernel above and one entry here.
+# The built-in speed laws, in ONE place: (name, kernel, whether it reads the
+# tilt). The engine compiles every built-in law into its cached kernels once
+# per machine (engine.builtin) and picks one by its index here, the law's
+# *kind*; the name is the scenario's controller.kind and the summaries' speed_law.
+# A new built-in law is its @njit kernel above, one entry here and its
+# constructor below (for scenario files, its keys in io.scenario; docs/architecture.md).
 BUILTIN_LAWS = (
-    (constant_speed, False),
-    (tilt_controlled_speed, True),
-    (table_speed, True),
+    ("constant", constant_speed, False),
+    ("tilt", tilt_controlled_speed, True),
+    ("table", table_speed, True),
 )
-BUILT_IN = tuple(kernel for kernel, _ in BUILTIN_LAWS)
-READS_TILT = tuple(reads for _, reads in BUILTIN_LAWS)
+LAW_NAMES = tuple(name for name, _, _ in BUILTIN_LAWS)
+BUILT_IN = tuple(kernel for _, kernel, _ in BUILTIN_LAWS)
+READS_TILT = tuple(reads for _, _, reads in BUILTIN_LAWS)
 _LIMITED: dict = {}
 
 
@@ -161,7 +164,7 @@ def limited(kernel: Callable) -> Callable:
 
 def builtin_kind(kernel) -> int:
     """The kind (index in ``BUILTIN_LAWS``) of a built-in kernel; -1 for any other."""
-    for kind, (builtin, _) in enumerate(BUILTIN_LAWS):
+    for kind, builtin in enumerate(BUILT_IN):
         if kernel is builtin:
             return kind
     return -1
@@ -169,8 +172,8 @@ def builtin_kind(kernel) -> int:
 
 def _dispatch(k):
     """Compiled ``speed(kind, t, tilt, p)``: the chain of built-in laws from kind k on."""
-    kernel = BUILTIN_LAWS[k][0]
-    if k == len(BUILTIN_LAWS) - 1:
+    kernel = BUILT_IN[k]
+    if k == len(BUILT_IN) - 1:
         def impl(kind, t, tilt, p):
             return kernel(t, tilt, p)
     else:
@@ -185,7 +188,7 @@ def _dispatch(k):
 
 def builtin_speed(kind, t, tilt, p):
     """v of the built-in law of the given kind (compiled: a branch per law)."""
-    return BUILTIN_LAWS[kind][0](t, tilt, p)
+    return BUILT_IN[kind](t, tilt, p)
 
 
 @overload(builtin_speed, inline="always")
@@ -353,5 +356,5 @@ def table_knots(law: SpeedLaw) -> tuple:
 
 def describe(law: SpeedLaw) -> dict:
     """The law's kind, nominal speed and limits (m/s), for summaries."""
-    kind = {constant_speed: "constant", tilt_controlled_speed: "tilt", table_speed: "table"}.get(law.kernel, "custom")
+    kind = LAW_NAMES[BUILT_IN.index(law.kernel)] if law.kernel in BUILT_IN else "custom"
     return dict(kind=kind, v0=law.nominal_speed, min_speed=law.min_speed, max_speed=law.max_speed)

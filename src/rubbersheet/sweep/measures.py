@@ -22,11 +22,12 @@ import math
 import numpy as np
 
 from ..analysis.orbits import clean_apsides, final_outcome, precession_per_period
+from ..engine.simulate import OUTCOMES as ENGINE_OUTCOMES
 
 #: Codes of the ``outcome`` variable; ``invalid``: the point's scenario was
 #: not allowed (the combination of axis values), nothing was run; ``stopped``:
 #: the run ended because another vehicle met an event (docs/scenario.md).
-OUTCOMES = ("running", "cap", "frame", "contact", "invalid", "stopped")
+OUTCOMES = (*ENGINE_OUTCOMES, "invalid", "stopped")  # the engine's, then a sweep's own
 INVALID = OUTCOMES.index("invalid")
 
 # name: (dtype, per what, units, long name); "vehicle", "pair", "pair-time", "run"
