@@ -2,7 +2,7 @@
 
 Same API as rubbersheet.engine.dopri: the tests of the shared semantics
 (events, samples, batch, wrapper) run on both modules in test_integrator.py;
-both take their right-hand sides from odes.py. Here the tableau (order
+both take their right-hand sides from support/odes.py. Here the tableau (order
 conditions), the orders 8 / 7 of the step and of the dense output (slow set),
 the comparison with SciPy's DOP853 and the DOP853 specific counts and
 non-finite handling. Few
@@ -20,7 +20,7 @@ from scipy.integrate import DOP853, solve_ivp
 
 from rubbersheet.engine import dop853 as P
 
-from odes import INF, log_slope, lotka, riccati, riccati_exact  # (shared with test_integrator.py)
+from support.odes import INF, log_slope, lotka, riccati, riccati_exact  # (shared with test_integrator.py)
 
 EMPTY = np.zeros(0)
 

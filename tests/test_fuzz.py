@@ -16,7 +16,7 @@ from rubbersheet.cli import app
 from rubbersheet.io.scenario import parse
 from rubbersheet.sweep import parse_sweep
 
-from motive import body_cells, header, quaternion_about_x
+from support.motive import body_cells, header, quaternion_about_x
 
 runner = CliRunner()
 NUMBERS = ["nan", "inf", "-inf", "1e308", "-1e308", "1e999", "1e-320", "0", "-0", "9" * 400]

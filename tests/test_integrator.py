@@ -3,7 +3,7 @@
 The tests of the semantics shared with rubbersheet.engine.dop853 (events,
 samples, batch, wrapper) run on both modules (parameter ``M``); the DOP853
 specific ones are in test_dop853.py; both take their shared right-hand sides
-from odes.py.
+from support/odes.py.
 Few distinct right-hand sides, so few numba specialisations: each (rhs,
 events, argument types) combination compiles ``integrate`` once (~2-3 s).
 """
@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from rubbersheet.engine import dop853 as P
 from rubbersheet.engine import dopri as D
 
-from odes import INF, log_slope, lotka, riccati, riccati_exact
+from support.odes import INF, log_slope, lotka, riccati, riccati_exact
 
 NONE = np.zeros(0, dtype=np.bool_)
 EMPTY = np.zeros(0)

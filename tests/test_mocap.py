@@ -1,6 +1,6 @@
 """Readers of recorded trajectories: Motive CSV (docs/motive-csv.md), plain CSV, NetCDF.
 
-The Motive fixtures are written by hand (here and in motive.py), row by row,
+The Motive fixtures are written by hand (here and in support/motive.py), row by row,
 following the export format; none of them comes from the reader's own code.
 """
 
@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from rubbersheet.cli import app
 from rubbersheet.io.mocap import RecordingError, read_point_cloud, read_recording
 
-from motive import META, body_cells, header, quaternion_about_x
+from support.motive import META, body_cells, header, quaternion_about_x
 
 # frame, car position (mm, Y-up), car tilt (deg about X), light tracked?
 ROWS = [(0, (600.0, -139.0, 0.0), 10.0, True),
