@@ -375,7 +375,7 @@ def test_the_light_car_example_uses_the_reports_noise_level():
     from rubbersheet.io.scenario import load
     from rubbersheet.report.sections import LIGHT_HEADING_DIFFUSION
 
-    scenario = load(Path(__file__).parents[1] / "examples" / "light_car_ensemble.toml")
+    scenario = load(Path(__file__).parents[2] / "examples" / "light_car_ensemble.toml")
     assert scenario.noisy and scenario.trials == 10 and scenario.seed == 2020
     assert scenario.vehicles[0].noise == Noise(heading_diffusion=LIGHT_HEADING_DIFFUSION)
     assert scenario.membrane.slope == "height-profile"
