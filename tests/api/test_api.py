@@ -22,7 +22,7 @@ from rubbersheet.io import presets as scenario_presets
 from rubbersheet.io.scenario import ScenarioError, parse
 from rubbersheet.sweep.spec import SweepError, parse_sweep
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+README = Path(__file__).resolve().parents[2] / "README.md"
 SHEET = rs.Membrane.preset("paper-D13.9")
 CAR = rs.Vehicle.preset("paper-heavy")
 
