@@ -147,7 +147,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, text, message):
 
 @pytest.fixture(scope="module")
 def bench():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "geodesic_vs_einsteinpy.py"
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "geodesic_vs_einsteinpy.py"
     spec = importlib.util.spec_from_file_location("geodesic_vs_einsteinpy", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
