@@ -6,7 +6,7 @@ human output shows numbers rounded to their meaning.
 Cheap: short runs of the one-car engine (compiled once for the suite), and
 stand-ins for what takes minutes (the report's sections, the cohesion
 experiment's runs, calibration's scan). ``design`` runs its simulations:
-tests/test_design.py::test_cli_design_writes_its_outputs checks its list.
+tests/spacetime/test_design.py::test_cli_design_writes_its_outputs checks its list.
 """
 
 import json
@@ -129,7 +129,7 @@ def cases(inputs, out):
     }
 
 
-COVERED_ELSEWHERE = {"design"}  # its simulations take a while: test_design.py runs it once, with --json
+COVERED_ELSEWHERE = {"design"}  # its simulations take a while: spacetime/test_design.py runs it once, with --json
 CHEAP = sorted(cases(Path("in"), Path("out")))
 
 
@@ -201,7 +201,7 @@ def test_json_lists_every_file_written(name, inputs, tmp_path, monkeypatch):
     for key in ("figure", "output", "report", "movie", "scorecard"):  # a file with a role
         if isinstance(summary.get(key), str):
             assert summary[key] in files, key
-    if name in ("simulate", "demo"):  # the figure, drawn by a worker process: tests/test_figures.py
+    if name in ("simulate", "demo"):  # the figure, drawn by a worker process: tests/plot/test_figures.py
         assert summary["figure"].endswith(".png") and summary["output"].endswith(".nc")
     else:  # every figure it wrote had its axes checked
         assert {Path(f).name for f in files if f.endswith(".png")} <= set(figures)

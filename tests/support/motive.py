@@ -1,5 +1,5 @@
 """Motive CSV exports written by hand, row by row, following the export format
-(docs/motive-csv.md), shared by test_mocap.py and test_fuzz.py. A helper
+(docs/motive-csv.md), shared by io/test_mocap.py and package/test_fuzz.py. A helper
 module, not a test module: none of this comes from the reader's own code."""
 
 import math

@@ -1,6 +1,6 @@
 """Right-hand sides with closed-form solutions, shared by the tests of the
-compiled integrators (test_integrator.py: DOPRI5 and the shared semantics;
-test_dop853.py: DOP853). A helper module, not a test module."""
+compiled integrators (engine/test_integrator.py: DOPRI5 and the shared semantics;
+engine/test_dop853.py: DOP853). A helper module, not a test module."""
 
 import numba as nb
 import numpy as np
