@@ -8,29 +8,9 @@ that only they compile); ``pytest -q -m slow`` runs those (pyproject.toml;
 """
 
 import pytest
+from support.scenarios import two_cars
 
-TWO_CARS = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "a"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[[vehicle]]
-name = "b"
-preset = "paper-light"
-speed = 0.2
-r0 = 0.9
-phi0 = 180.0
-heading0 = 80.0
-
-[run]
-duration = 5.0
-"""
+TWO_CARS = two_cars(5.0)
 """Two coupled cars (heavy and light) on the paper's D = 13.9 cm sheet for 5 s."""
 
 

@@ -21,34 +21,13 @@ from rubbersheet.engine.fields import MembraneField
 from rubbersheet.io import presets as scenario_presets
 from rubbersheet.io.scenario import ScenarioError, parse
 from rubbersheet.sweep.spec import SweepError, parse_sweep
+from support.scenarios import two_cars
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 SHEET = rs.Membrane.preset("paper-D13.9")
 CAR = rs.Vehicle.preset("paper-heavy")
 
-SCENARIO = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "a"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[[vehicle]]
-name = "b"
-preset = "paper-light"
-speed = 0.2
-r0 = 0.9
-phi0 = 180.0
-heading0 = 80.0
-
-[run]
-duration = 4.0
-sample_rate = 20.0
-"""
+SCENARIO = two_cars(4.0, 20.0)
 
 
 def test_import_rubbersheet_loads_neither_numba_nor_xarray():
@@ -162,8 +141,9 @@ def test_one_car_over_many_starts_is_the_batch_of_copies(batch):
     from rubbersheet.physics.speed import constant
 
     starts = [engine.initial_state(r, 0.0, math.radians(h)) for r, h in ((0.5, 90.0), (0.6, 80.0), (0.7, 100.0))]
+    # atol: rtol x 1e-3 on every road (engine.spec.RunOptions), as in scenario files
     by_hand = engine.simulate(MembraneField(SHEET), [CAR] * 3, starts, 8.0, sample_rate=10.0, coupled=False,
-                              speeds=[constant(0.25)] * 3)
+                              speeds=[constant(0.25)] * 3, atol=1e-9 * 1e-3)
     assert runs.names == ["vehicle0", "vehicle1", "vehicle2"] and runs.states.shape == (81, 3, 3)
     np.testing.assert_array_equal(runs.states, by_hand.states)
     np.testing.assert_array_equal(runs.observed, by_hand.observed)
@@ -179,7 +159,7 @@ def test_a_list_of_cars_loads_the_sheet_together():
     run = rs.simulate(SHEET, [CAR, light], r0=[0.6, 0.9], phi0_deg=[0.0, 180.0], heading0_deg=[90.0, 80.0],
                       duration=3.0, sample_rate=10.0, names=["a", "b"])
     starts = [engine.initial_state(0.6, 0.0, math.pi / 2), engine.initial_state(0.9, math.pi, math.radians(80))]
-    by_hand = engine.simulate(MembraneField(SHEET), [CAR, light], starts, 3.0, sample_rate=10.0)
+    by_hand = engine.simulate(MembraneField(SHEET), [CAR, light], starts, 3.0, sample_rate=10.0, atol=1e-9 * 1e-3)
     np.testing.assert_allclose(run.states, by_hand.states, rtol=0, atol=1e-12)
     assert run.names == ["a", "b"] and run.coupling == by_hand.coupling
     again = rs.simulate(SHEET, [CAR, light], initial=starts, duration=3.0, sample_rate=10.0)

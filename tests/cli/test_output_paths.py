@@ -11,24 +11,11 @@ from typer.testing import CliRunner
 from rubbersheet import report as report_module
 from rubbersheet.cli import app
 from rubbersheet.report.html import Section
+from support.scenarios import one_car
 
 runner = CliRunner()
 
-SCENARIO = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "a"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[run]
-duration = 2.0
-sample_rate = 20.0
-"""
+SCENARIO = one_car(2.0, 20.0)
 
 SWEEP = """
 base = "scenario.toml"

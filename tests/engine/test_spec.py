@@ -25,31 +25,11 @@ from rubbersheet.experiments.runner import ensemble_trajectory, simulate_scenari
 from rubbersheet.io import scenario as scenario_mod
 from rubbersheet.sweep.run import compute_chunk, is_ensemble
 from rubbersheet.sweep.spec import RUN_AXIS_KEYS, SweepError, parse_sweep, toml_text
+from support.scenarios import two_cars
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 
-BASE = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "a"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[[vehicle]]
-name = "b"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.9
-phi0 = 180.0
-heading0 = 80.0
-
-[run]
-duration = 2.0
-"""
+BASE = two_cars(2.0)
 NOISE = {"heading_diffusion": 1e-3}
 
 # A value other than the default for every key a run can be given (TOML units).
@@ -98,7 +78,7 @@ def recorder(monkeypatch):
 
 
 def _document(noisy: bool, path: tuple = (), value=BASE_VALUE) -> dict:
-    """The base (two coupled heavy cars, 2 s), noisy or not, with ``path`` set
+    """The base (the heavy and the light car, coupled, 2 s), noisy or not, with ``path`` set
     to ``value`` (if given); for a controller key the first car has a tilt controller."""
     doc = tomllib.loads(BASE)
     if noisy:

@@ -16,6 +16,7 @@ from rubbersheet.io.citation import ARXIV_ID, BIBTEX, CITATION, with_citation
 from rubbersheet.io.export import body_quaternions, plain_csv_paths, write_motive_csv, write_plain_csv
 from rubbersheet.io.mocap import read_motive_csv, read_plain_csv, read_recording
 from rubbersheet.io.trajectory import read_netcdf
+from support.scenarios import two_cars
 
 runner = CliRunner()
 
@@ -329,29 +330,7 @@ def test_lab_outputs_example_runs(tmp_path):
     assert CITATION in Image.open(tmp_path / "sheet-3d.png").text["Comment"]
 
 
-TWO_CARS = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "a"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[[vehicle]]
-name = "b"
-preset = "paper-light"
-speed = 0.2
-r0 = 0.9
-phi0 = 180.0
-heading0 = 80.0
-
-[run]
-duration = 3.0
-sample_rate = 30.0
-"""
+TWO_CARS = two_cars(3.0, 30.0)
 
 
 def test_motive_bodies_of_coupled_cars_lean_down_the_loaded_sheet(tmp_path):
