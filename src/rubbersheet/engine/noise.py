@@ -302,21 +302,7 @@ def simulate_ensemble(field, vehicles: Sequence[Vehicle], initial, duration: flo
     initial = np.array(initial, dtype=float, ndmin=2)
     n = len(vehicles)
     noises = list(noises)
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration = {duration!r} is not allowed: must be finite and > 0 (s)")
-    for name, value, ok, allowed in (("trials", trials, isinstance(trials, (int, np.integer)) and trials >= 1,
-                                      "an integer >= 1"),
-                                     ("seed", seed, isinstance(seed, (int, np.integer)) and seed >= 0,
-                                      "an integer >= 0"),
-                                     ("first_trial", first_trial,
-                                      isinstance(first_trial, (int, np.integer)) and first_trial >= 0,
-                                      "an integer >= 0"),
-                                     ("step", step, isinstance(step, (int, float)) and math.isfinite(step)
-                                      and 0 < step <= duration, f"a number in (0, duration = {duration}] (s)")):
-        if isinstance(value, bool) or not ok:
-            raise ValueError(f"{name} = {value!r} is not allowed: must be {allowed}")
-    if len(noises) != n or not all(isinstance(q, Noise) for q in noises):
-        raise ValueError(f"noises has {len(noises)} entries: need one Noise per vehicle ({n})")
+    _check_trials(duration, trials, seed, first_trial, step, noises, n)
     if all(q.is_zero for q in noises) and not force_scheme:
         det = simulate(field, vehicles, initial, duration, speeds=speeds, sample_rate=sample_rate, rtol=rtol,
                        atol=atol, coupled=coupled, stop_on=stop_on, max_steps=max_steps, contact=contact,
@@ -358,6 +344,25 @@ def simulate_ensemble(field, vehicles: Sequence[Vehicle], initial, duration: flo
         if progress:
             progress((k - first_trial + 1) / trials)
     return _assembled(parts, times, n, trials, first_trial, table)
+
+
+def _check_trials(duration, trials, seed, first_trial, step, noises, n) -> None:
+    """A ValueError naming the first of simulate_ensemble's own parameters not allowed."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration = {duration!r} is not allowed: must be finite and > 0 (s)")
+    for name, value, ok, allowed in (("trials", trials, isinstance(trials, (int, np.integer)) and trials >= 1,
+                                      "an integer >= 1"),
+                                     ("seed", seed, isinstance(seed, (int, np.integer)) and seed >= 0,
+                                      "an integer >= 0"),
+                                     ("first_trial", first_trial,
+                                      isinstance(first_trial, (int, np.integer)) and first_trial >= 0,
+                                      "an integer >= 0"),
+                                     ("step", step, isinstance(step, (int, float)) and math.isfinite(step)
+                                      and 0 < step <= duration, f"a number in (0, duration = {duration}] (s)")):
+        if isinstance(value, bool) or not ok:
+            raise ValueError(f"{name} = {value!r} is not allowed: must be {allowed}")
+    if len(noises) != n or not all(isinstance(q, Noise) for q in noises):
+        raise ValueError(f"noises has {len(noises)} entries: need one Noise per vehicle ({n})")
 
 
 def _check_scheme_options(contact: str, coupling: str) -> None:

@@ -324,21 +324,9 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
     start, a run that would not fit in memory (with the estimate), and the
     checks of the parameters.
     """
-    initial = np.array(initial, dtype=float, ndmin=2)
+    initial, speeds = _checked_inputs(vehicles, initial, speeds, duration, rtol, atol, sample_rate, contact)
     n = len(vehicles)
-    if initial.shape != (n, 3) or not np.all(np.isfinite(initial)):
-        raise ValueError(f"initial has shape {initial.shape}: must be finite, ({n}, 3) for {n} vehicles")
-    speeds = [constant(0.2)] * n if speeds is None else list(speeds)
-    if len(speeds) != n:
-        raise ValueError(f"speeds has {len(speeds)} entries: need one per vehicle ({n})")
-    for name, value, ok in (("duration", duration, duration > 0), ("rtol", rtol, 0 < rtol < 1),
-                            ("atol", atol, atol > 0), ("sample_rate", sample_rate, sample_rate >= 0)):
-        if not (math.isfinite(value) and ok):
-            raise ValueError(f"{name} = {value!r} is not allowed: must be finite and "
-                             + {"rtol": "in (0, 1)", "sample_rate": ">= 0"}.get(name, "> 0"))
     integrator = choose_integrator(integrator, rtol)
-    if contact not in CONTACT_MODES:
-        raise ValueError(f"contact = {contact!r} is not allowed: choose one of {list(CONTACT_MODES)}")
     n_samples = int(math.floor(duration * sample_rate + 1e-9)) + 1 if sample_rate > 0 else 0
     method = swarm.coupling_method(field, n, coupled, coupling)
     swarm.check_memory(n, n_samples, method)
@@ -353,13 +341,7 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
     groups = np.full(n if coupled else 1, -1, np.int64)
     shared = (field.data, bounds, groups, 0, builtin_kind(kernel))
     times = np.arange(n_samples) / sample_rate if sample_rate > 0 else np.zeros(0)
-    terminal = terminal_flags(n, coupled, stop_on)
-    if cohere:
-        terminal[EVENTS_PER_VEHICLE * n] = True
-    elif coupled and n > swarm.APSIDES_MAX and "contact" not in stop_on:
-        # contacts neither stop nor join: for many vehicles, do not log them
-        # (each logged event stores the whole state)
-        terminal = terminal[:EVENTS_PER_VEHICLE * n]
+    terminal = _terminal(n, coupled, stop_on, cohere)
     if coupled:
         segment = SEGMENT if method != "per-vehicle" else math.inf
         return _coupled_segments(system, observe, initial.ravel().copy(), float(duration), shared, table,
@@ -368,6 +350,39 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
     r = _batch_in_chunks(batch, initial, float(duration), shared, table, times, rtol, atol, terminal,
                          max_steps, progress)
     return _batch_run(r, times, n, table, shared, observe)
+
+
+def _checked_inputs(vehicles, initial, speeds, duration, rtol, atol, sample_rate, contact) -> tuple:
+    """``(initial as an (N, 3) array, one speed law per vehicle)``; a
+    ValueError naming the first parameter of :func:`simulate` not allowed."""
+    initial = np.array(initial, dtype=float, ndmin=2)
+    n = len(vehicles)
+    if initial.shape != (n, 3) or not np.all(np.isfinite(initial)):
+        raise ValueError(f"initial has shape {initial.shape}: must be finite, ({n}, 3) for {n} vehicles")
+    speeds = [constant(0.2)] * n if speeds is None else list(speeds)
+    if len(speeds) != n:
+        raise ValueError(f"speeds has {len(speeds)} entries: need one per vehicle ({n})")
+    for name, value, ok in (("duration", duration, duration > 0), ("rtol", rtol, 0 < rtol < 1),
+                            ("atol", atol, atol > 0), ("sample_rate", sample_rate, sample_rate >= 0)):
+        if not (math.isfinite(value) and ok):
+            raise ValueError(f"{name} = {value!r} is not allowed: must be finite and "
+                             + {"rtol": "in (0, 1)", "sample_rate": ">= 0"}.get(name, "> 0"))
+    if contact not in CONTACT_MODES:
+        raise ValueError(f"contact = {contact!r} is not allowed: choose one of {list(CONTACT_MODES)}")
+    return initial, speeds
+
+
+def _terminal(n: int, coupled: bool, stop_on, cohere: bool) -> np.ndarray:
+    """The run's terminal flags (:func:`terminal_flags`): with cohesion a
+    contact always ends the segment (the vehicles join); for many coupled
+    vehicles whose contacts neither stop nor join, no contact event at all
+    (each logged event stores the whole state)."""
+    terminal = terminal_flags(n, coupled, stop_on)
+    if cohere:
+        terminal[EVENTS_PER_VEHICLE * n] = True
+    elif coupled and n > swarm.APSIDES_MAX and "contact" not in stop_on:
+        terminal = terminal[:EVENTS_PER_VEHICLE * n]
+    return terminal
 
 
 def _batch_in_chunks(batch, initial, duration, shared, table, times, rtol, atol, terminal, max_steps,

@@ -518,48 +518,21 @@ def run_sweep(sweep: Sweep, output, *, scheduler=None, resume: bool = False, yes
         raise SweepError(f"--chunk-size = {chunk_size!r} is not allowed: must be a whole number >= 1")
     output = Path(output)
     jpath = journal_path(output)
-    layout = layout_of(sweep)
-    if jpath.exists() and not resume:
-        header, records, _ = read_journal(jpath)
-        done = sum(r[1] - r[0] for r in records)
-        raise SweepError(f"{jpath} exists (an unfinished sweep, {done:,} of {header.get('n_points')} runs "
-                         "done): pass --resume to finish it, or delete it to start again")
-    if not jpath.exists() and output.exists():
-        finished = _finished_sweep(output)
-        if resume and finished.attrs.get("sweep_digest") != sweep.digest:
-            raise SweepError(f"--resume: there is no journal {jpath.name} to finish, and {output} holds "
-                             f"another sweep (content hash {str(finished.attrs.get('sweep_digest'))[:12]}; "
-                             f"{sweep.source} has {sweep.digest[:12]}): the journal does not match, refusing; "
-                             "run without --resume to replace it, or choose another output")
-        if resume:
-            return SweepResult(finished, output, sweep.size, 0, sweep.size, 0.0,
-                               int((finished.outcome == "invalid").any("vehicle").sum()), [])
+    finished = _existing_output(sweep, output, jpath, resume)
+    if finished is not None:
+        return finished
     with connect(scheduler) as client:   # before anything is written: an unreachable scheduler writes nothing
         output.parent.mkdir(parents=True, exist_ok=True)
         if resume and jpath.exists():
-            journal, records = Journal.resume(jpath, sweep, layout)
+            journal, records = Journal.resume(jpath, sweep, layout_of(sweep))
         else:
-            journal, records = Journal.create(jpath, sweep, layout), []
+            journal, records = Journal.create(jpath, sweep, layout_of(sweep)), []
         with journal:
-            arrays = measures.empty_results(sweep.size, len(sweep.vehicle_names), len(sweep.separation_times),
-                                            is_ensemble(sweep))
-            filled = np.zeros(sweep.size, dtype=bool)
-            invalid, n_invalid = [], 0
-
-            def take(start, stop, values, bad):
-                nonlocal n_invalid
-                if filled[start:stop].any():
-                    raise SweepError(f"{jpath}: points {start}..{stop - 1} arrived twice")
-                for name in arrays:
-                    arrays[name][start:stop] = values[name]
-                filled[start:stop] = True
-                n_invalid += len(bad)
-                invalid.extend(bad[:max(0, 20 - len(invalid))])
-
+            collected = _Collected(sweep, jpath)
             for start, stop, values, bad in records:
-                if not filled[start:stop].any():
-                    take(start, stop, values, bad)
-            n_resumed = int(filled.sum())
+                if not collected.filled[start:stop].any():
+                    collected.take(start, stop, values, bad)
+            n_resumed = int(collected.filled.sum())
             size = chunk_size or default_chunk_size(sweep, _workers(client))
             chunks = chunk_ranges(sweep.size, size, [(r[0], r[1]) for r in records])
             bar = _Progress(progress, sweep.size, n_resumed, Path(sweep.source).name)
@@ -568,14 +541,58 @@ def run_sweep(sweep: Sweep, output, *, scheduler=None, resume: bool = False, yes
                 results = _local_results(sweep, chunks) if client is None else _dask_results(client, sweep, chunks)
                 for chunk in results:
                     journal.append(chunk.start, chunk.stop, chunk.arrays, chunk.invalid)
-                    take(chunk.start, chunk.stop, chunk.arrays, chunk.invalid)
+                    collected.take(chunk.start, chunk.stop, chunk.arrays, chunk.invalid)
                     bar.advance(chunk.stop - chunk.start)
             finally:
                 bar.close()
             seconds = time.perf_counter() - began
-            if not filled.all():
-                raise SweepError(f"{jpath}: {int((~filled).sum())} points are missing after the sweep")
-            ds = assemble(sweep, arrays)
+            if not collected.filled.all():
+                raise SweepError(f"{jpath}: {int((~collected.filled).sum())} points are missing after the sweep")
+            ds = assemble(sweep, collected.arrays)
             write_dataset(ds, output)
             journal.remove()
-    return SweepResult(ds, output, sweep.size, sweep.size - n_resumed, n_resumed, seconds, n_invalid, invalid)
+    return SweepResult(ds, output, sweep.size, sweep.size - n_resumed, n_resumed, seconds, collected.n_invalid,
+                       collected.invalid)
+
+
+def _existing_output(sweep: Sweep, output: Path, jpath: Path, resume: bool):
+    """What is already there: an unfinished journal without ``resume`` is an
+    error; with ``resume`` and no journal, a finished output of this sweep is
+    the result (returned), one of another sweep an error; else None."""
+    if jpath.exists() and not resume:
+        header, records, _ = read_journal(jpath)
+        done = sum(r[1] - r[0] for r in records)
+        raise SweepError(f"{jpath} exists (an unfinished sweep, {done:,} of {header.get('n_points')} runs "
+                         "done): pass --resume to finish it, or delete it to start again")
+    if jpath.exists() or not output.exists():
+        return None
+    finished = _finished_sweep(output)
+    if resume and finished.attrs.get("sweep_digest") != sweep.digest:
+        raise SweepError(f"--resume: there is no journal {jpath.name} to finish, and {output} holds "
+                         f"another sweep (content hash {str(finished.attrs.get('sweep_digest'))[:12]}; "
+                         f"{sweep.source} has {sweep.digest[:12]}): the journal does not match, refusing; "
+                         "run without --resume to replace it, or choose another output")
+    if not resume:
+        return None
+    return SweepResult(finished, output, sweep.size, 0, sweep.size, 0.0,
+                       int((finished.outcome == "invalid").any("vehicle").sum()), [])
+
+
+class _Collected:
+    """The sweep's arrays as chunks arrive (from the journal or the runs),
+    each point once; the first 20 invalid points and their count."""
+
+    def __init__(self, sweep: Sweep, jpath: Path):
+        self.arrays = measures.empty_results(sweep.size, len(sweep.vehicle_names), len(sweep.separation_times),
+                                             is_ensemble(sweep))
+        self.filled = np.zeros(sweep.size, dtype=bool)
+        self.invalid, self.n_invalid, self.jpath = [], 0, jpath
+
+    def take(self, start: int, stop: int, values: dict, bad: list) -> None:
+        if self.filled[start:stop].any():
+            raise SweepError(f"{self.jpath}: points {start}..{stop - 1} arrived twice")
+        for name in self.arrays:
+            self.arrays[name][start:stop] = values[name]
+        self.filled[start:stop] = True
+        self.n_invalid += len(bad)
+        self.invalid.extend(bad[:max(0, 20 - len(self.invalid))])
