@@ -214,3 +214,24 @@ def test_the_noisy_cohesion_scenario_and_bad_prediction_ids():
     assert scenario.vehicles[1].vehicle.mass == pytest.approx(1.37 * scenario.vehicles[0].vehicle.mass)
     with pytest.raises(ValueError, match="did you mean 'controller-escape-gain'"):
         predictions.predict(validation.model("default"), only=["controller-escape-gains"])
+
+
+def test_the_papers_procedure_is_a_named_model():
+    """The paper's heights are the flat disc's images (eq. analSlnMem, S9),
+    differentiated along the height profile; applied on the capped D 13.9 cm
+    sheet that puts the heavy car's circular orbit at 0.479 m with about -20
+    deg of precession (an independent calculation, quoted in the issue on the
+    car the paper built), where the exact annulus gives 0.574 m."""
+    import math
+
+    from rubbersheet.spacetime import AxisymmetricSpacetime
+
+    paper = validation.model("paper-procedure")
+    sheet = paper.sheet("paper-D13.9")
+    assert (sheet.green, sheet.slope) == ("disc", "height-profile")
+    orbit = [o for o in AxisymmetricSpacetime.membrane(sheet, paper.car("paper-heavy"), 0.2).circular_orbits()
+             if o.stable][0]
+    assert abs(orbit.radius - 0.479) < 0.002
+    assert abs(math.degrees(orbit.precession_perturbative) + 20.0) < 1.0
+    text = paper.scenario_text('[membrane]\npreset = "paper-flat"\nslope = "tilt"\n\n[[vehicle]]\n')
+    assert text.startswith('[membrane]\nslope = "height-profile"\ngreen = "disc"\npreset = "paper-flat"\n')

@@ -27,6 +27,10 @@ class Model:
         What the scorecard calls it.
     slope : str
         The membrane's slope model (docs/membrane.md).
+    green : str
+        The membrane's Green's function: ``"exact"`` (the annulus, with the
+        cap) or ``"disc"`` (the flat disc's images, as the paper writes its
+        heights, eq. analSlnMem).
     parameters : tuple of (str, float)
         Overrides ``"CAR.FIELD"`` (a vehicle preset and one of its fields, SI
         units), e.g. ``("paper-light.com_offset", 0.005)``.
@@ -37,6 +41,7 @@ class Model:
     slope: str = "tilt"
     parameters: tuple = ()
     description: str = ""
+    green: str = "exact"
 
     def __post_init__(self):
         if self.slope not in SLOPE_MODELS:
@@ -53,7 +58,7 @@ class Model:
         return {key.partition(".")[2]: value for key, value in self.parameters if key.partition(".")[0] == car}
 
     def sheet(self, preset: str) -> Membrane:
-        return Membrane.preset(preset, slope=self.slope)
+        return Membrane.preset(preset, slope=self.slope, green=self.green)
 
     def car(self, preset: str, **fields) -> Vehicle:
         """The vehicle preset with this model's overrides, then ``fields``."""
@@ -67,7 +72,8 @@ class Model:
         """A scenario's TOML with this model's slope and overrides: each
         ``[[vehicle]]`` table naming a preset gets the fields it does not set
         itself, and the ``[membrane]`` table the slope model."""
-        text = re.sub(r'(?m)^slope = "[^"]*"$', f'slope = "{self.slope}"', text)
+        text = re.sub(r'(?m)^(slope|green) = "[^"]*"\n', "", text)
+        text = re.sub(r'(?m)^(\[membrane\]\n)', f'\\1slope = "{self.slope}"\ngreen = "{self.green}"\n', text)
         tables = re.split(r"(?m)^(?=\[)", text)
         out = []
         for table in tables:
@@ -86,6 +92,10 @@ MODELS = {
                      "the car (its own dent counted once), constant speed"),
     "height-profile": Model("height-profile", "height-profile",
                             description="the gradient of the car's height z_i(r_i) on the exact annulus"),
+    "paper-procedure": Model("paper-procedure", "height-profile", green="disc",
+                             description="the paper's own procedure: the flat disc's images for the heights "
+                             "(eq. analSlnMem, S9) on the capped sheet too, and the gradient of the car's "
+                             "height z_i(r_i)"),
     "motor": Model("motor", "tilt", tuple((f"{car}.drive_compliance", value) for car, value in
                                           sorted(PAPER_COMPLIANCE.items())),
                    description="the default with the cars' motors slowing under load, v = v0 - kappa s, "
