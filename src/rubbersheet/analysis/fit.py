@@ -189,27 +189,70 @@ def fit_vehicle(tracks: Sequence, membrane: Membrane, vehicle: Vehicle, *,
         centre fitted to a short recording (analysis.prepare.fit_centre) can
         be centimetres off, and the dynamics pin it down
     """
+    _check_options(fit, align)
+    measured = _measured(tracks, duration)
+    sources = list(dict.fromkeys(m.source for m in measured))
+    table = _parameter_table(measured, sources, membrane, vehicle, fit, align, centre)
+    model = _Model(measured, sources, membrane, vehicle, table.position, rtol)
+    sol = least_squares(model.residual, table.start_values(), x_scale=np.array(table.scale),
+                        bounds=(table.lower, table.upper), method="trf", diff_step=1e-7, xtol=1e-10, ftol=1e-12,
+                        gtol=1e-12, max_nfev=200 * len(table.names))
+    return _result(sol, table, model)
+
+
+def _check_options(fit, align):
+    """ValueError for parameters outside FITTABLE, none, or an unknown ``align``."""
     unknown = [p for p in fit if p not in FITTABLE]
     if unknown or not fit:
         raise ValueError(f"fit = {list(fit)!r} is not allowed: choose from {', '.join(FITTABLE)}")
     if align not in ("fit", "start"):
         raise ValueError(f"align = {align!r} is not allowed: 'fit' or 'start'")
+
+
+def _measured(tracks, duration) -> list:
+    """The tracks as :class:`Measured`, each with at least 10 tracked samples."""
     measured = [t if isinstance(t, Measured) else measured_from_track(t, duration) for t in tracks]
     if not measured:
         raise ValueError("fit: no trajectories to fit")
     for m in measured:
         if len(m.time) < 10:
             raise ValueError(f"fit: trajectory {m.name} has fewer than 10 tracked samples")
-    sources = list(dict.fromkeys(m.source for m in measured))
-    names, start, scale, lower, upper = [], [], [], [], []
+    return measured
 
-    def add(name, value, s, lo, hi):
-        names.append(name)
-        start.append(value)
-        scale.append(s)
-        lower.append(lo)
-        upper.append(hi)
 
+@dataclasses.dataclass
+class _Parameters:
+    """The fitted parameters in the order of the search vector: name, start,
+    scale and bounds of each."""
+
+    names: list = dataclasses.field(default_factory=list)
+    start: list = dataclasses.field(default_factory=list)
+    scale: list = dataclasses.field(default_factory=list)
+    lower: list = dataclasses.field(default_factory=list)
+    upper: list = dataclasses.field(default_factory=list)
+
+    def add(self, name, value, s, lo, hi):
+        self.names.append(name)
+        self.start.append(value)
+        self.scale.append(s)
+        self.lower.append(lo)
+        self.upper.append(hi)
+
+    @property
+    def position(self) -> dict:
+        """Index of each name in the search vector."""
+        return {n: i for i, n in enumerate(self.names)}
+
+    def start_values(self) -> np.ndarray:
+        """The start, moved just inside the bounds."""
+        return np.clip(np.array(self.start), np.array(self.lower) + 1e-12, np.array(self.upper) - 1e-12)
+
+
+def _parameter_table(measured, sources, membrane, vehicle, fit, align, centre) -> _Parameters:
+    """The shared parameters asked for, the centre shift per source file and
+    per trajectory its speed and start, with their scales and bounds."""
+    table = _Parameters()
+    add = table.add
     if "C" in fit:
         add("C", vehicle.turning, 0.01, 1e-4, 1.0)
     if "epsilon" in fit:
@@ -228,10 +271,24 @@ def fit_vehicle(tracks: Sequence, membrane: Membrane, vehicle: Vehicle, *,
             add(f"x0[{k}]", x0, 0.001, -np.inf, np.inf)
             add(f"y0[{k}]", y0, 0.001, -np.inf, np.inf)
             add(f"heading0[{k}]", h0, 0.005, -np.inf, np.inf)
-    start_arr = np.clip(np.array(start), np.array(lower) + 1e-12, np.array(upper) - 1e-12)
-    position = {n: i for i, n in enumerate(names)}
+    return table
 
-    def unpack(p):
+
+@dataclasses.dataclass
+class _Model:
+    """The simulated paths as a function of the search vector."""
+
+    measured: list
+    sources: list
+    membrane: Membrane
+    vehicle: Vehicle
+    position: dict
+    rtol: float
+
+    def unpack(self, p):
+        """``(vehicle, membrane, speeds, starts, shifts)`` at the search vector ``p``."""
+        position, measured, sources, vehicle, membrane = (self.position, self.measured, self.sources,
+                                                          self.vehicle, self.membrane)
         get = lambda key, default: p[position[key]] if key in position else default  # noqa: E731
         car = dataclasses.replace(vehicle, C=float(get("C", vehicle.turning)),
                                   epsilon=float(get("epsilon", vehicle.bias)))
@@ -243,36 +300,49 @@ def fit_vehicle(tracks: Sequence, membrane: Membrane, vehicle: Vehicle, *,
                    get(f"heading0[{k}]", m.start[2])) for k, m in enumerate(measured)]
         return car, sheet, speeds, starts, shifts
 
-    def residual(p):
-        car, sheet, speeds, starts, shifts = unpack(p)
-        paths = _simulate_paths(sheet, car, measured, starts, speeds, rtol)
+    def residual(self, p):
+        """Simulated minus measured positions (m), all trajectories, x and y
+        interleaved; MISSING_PENALTY where the simulated car has stopped."""
+        car, sheet, speeds, starts, shifts = self.unpack(p)
+        paths = _simulate_paths(sheet, car, self.measured, starts, speeds, self.rtol)
         parts = []
-        for m, path, shift in zip(measured, paths, shifts):
+        for m, path, shift in zip(self.measured, paths, shifts):
             d = (path - (m.position - shift)).ravel()
             parts.append(np.where(np.isfinite(d), d, MISSING_PENALTY))
         return np.concatenate(parts)
 
-    sol = least_squares(residual, start_arr, x_scale=np.array(scale), bounds=(lower, upper), method="trf",
-                        diff_step=1e-7, xtol=1e-10, ftol=1e-12, gtol=1e-12, max_nfev=200 * len(names))
+
+def _standard_errors(sol, measured, n_parameters):
+    """``(errors, correlation length)``: from the Jacobian at the optimum,
+    scaled by the residuals' variance and correlation length (inf where the
+    normal matrix is singular)."""
     res = sol.fun
-    dof = max(1, res.size - len(names))
+    dof = max(1, res.size - n_parameters)
     corr = float(np.mean([correlation_length(r) for r in _split(res, measured)]))
     try:
         cov = np.linalg.inv(sol.jac.T @ sol.jac) * (res @ res / dof) * corr
         err = np.sqrt(np.abs(np.diag(cov)))
     except np.linalg.LinAlgError:
-        err = np.full(len(names), np.inf)
-    car, sheet, speeds, starts, shifts = unpack(sol.x)
+        err = np.full(n_parameters, np.inf)
+    return err, corr
+
+
+def _result(sol, table, model) -> VehicleFit:
+    """The :class:`VehicleFit` of the optimum ``sol``."""
+    names, measured = table.names, model.measured
+    err, corr = _standard_errors(sol, measured, len(names))
+    res = sol.fun
+    car, sheet, speeds, starts, shifts = model.unpack(sol.x)
     simulated = [path + shift for path, shift in
-                 zip(_simulate_paths(sheet, car, measured, starts, speeds, rtol), shifts)]
+                 zip(_simulate_paths(sheet, car, measured, starts, speeds, model.rtol), shifts)]
     flat = dict(zip(names, (float(v) for v in sol.x)))
     flat_se = dict(zip(names, (float(e) for e in err)))
     at_bound = tuple(_public_name(n, measured) for n, v, active, s, lo, hi in
-                     zip(names, sol.x, sol.active_mask, scale, lower, upper)
+                     zip(names, sol.x, sol.active_mask, table.scale, table.lower, table.upper)
                      if active != 0 or min(abs(v - lo), abs(hi - v)) <= BOUND_TOLERANCE * s)
     shared = [n for n in ("C", "epsilon", "lam") if n in flat]
     return VehicleFit({n: flat[n] for n in shared}, {n: flat_se[n] for n in shared},
-                      _centres(sources, measured, flat, flat_se),
+                      _centres(model.sources, measured, flat, flat_se),
                       _trajectories(measured, flat, flat_se, speeds, starts),
                       car, sheet, float(np.sqrt(np.mean(res**2))), int(res.size), corr,
                       measured, simulated, bool(sol.success), str(sol.message), int(sol.nfev), at_bound)
