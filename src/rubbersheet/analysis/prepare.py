@@ -335,6 +335,38 @@ def prepare(ds: xr.Dataset, *, centre=None, plane="level", max_gap: int = DEFAUL
     ``circle-fit``, ``given``, ``sheet-coordinates``), ``centre_from`` (the
     bodies fitted) and ``centre_note`` (why the dynamics fit was not used).
     """
+    _check_prepare_options(centre, max_gap, split_gap, window, polyorder)
+    times, names, xyz, tilt_in, source = _positions(ds)
+    dt = float(np.median(np.diff(times)))
+    normal, xyz = _level(xyz, plane)
+    # still bodies (a reference on the frame, a parked car) say nothing of the centre
+    still = still_bodies(xyz)
+    moving = ~still if (~still).any() else np.ones(len(names), bool)
+    method, centre, centre_from = _first_centre(ds, xyz, names, moving, centre)
+    min_duration = 2 * window if min_duration is None else float(min_duration)
+    options = dict(max_gap=max_gap, split_gap=float(split_gap), window=window, polyorder=polyorder,
+                   min_duration=min_duration)
+
+    def derive(c):
+        return dict(_derive(times, xyz - np.array([c[0], c[1], 0.0]), tilt_in, names, source, **options),
+                    times=times)
+
+    derived = derive(centre)
+    note, se = "", (math.nan, math.nan)
+    if method == "dynamics":
+        found = dynamics_centre(_centre_samples(derived, moving))
+        if found.usable:
+            centre, se = (centre[0] + found.shift[0], centre[1] + found.shift[1]), found.shift_se
+            method, derived = "dynamics-fit", derive(centre)
+        else:
+            method, note = "circle-fit", f"the dynamics do not fix the centre: {found.reason}"
+    elif method == "circle":
+        method = "circle-fit"
+    return _assemble(ds, derived, names, still, normal, centre, se, method, centre_from, note, options, 1.0 / dt)
+
+
+def _check_prepare_options(centre, max_gap, split_gap, window, polyorder):
+    """ValueError naming the first of prepare's options out of its range."""
     if max_gap < 0:
         raise ValueError(f"max_gap = {max_gap!r} is not allowed: must be >= 0 frames")
     if not (isinstance(split_gap, (int, float)) and 0 <= split_gap <= MAX_SPLIT_GAP):
@@ -345,25 +377,30 @@ def prepare(ds: xr.Dataset, *, centre=None, plane="level", max_gap: int = DEFAUL
         raise ValueError(f"polyorder = {polyorder!r} is not allowed: must lie in [2, 6]")
     if isinstance(centre, str) and centre not in CENTRE_METHODS:
         raise ValueError(f"centre = {centre!r} is not allowed: (x, y) in m, {' or '.join(CENTRE_METHODS)}")
+
+
+def _positions(ds):
+    """``(times, names, xyz, tilt, source)`` of a trajectory Dataset: xyz
+    (time, vehicle, 3) and tilt (time, vehicle), NaN where absent."""
     times = ds["time"].values.astype(float)
     if times.size < 3:
         raise ValueError(f"{ds.attrs.get('source', 'trajectory')}: fewer than 3 samples")
-    dt = float(np.median(np.diff(times)))
     names = list(ds["vehicle"].values)
     nt, nv = times.size, len(names)
     xyz = np.stack([ds[k].values.astype(float) if k in ds else np.full((nt, nv), np.nan)
                     for k in ("x", "y", "z")], axis=-1)  # (time, vehicle, 3)
     tilt_in = ds["tilt"].values.astype(float) if "tilt" in ds else np.full((nt, nv), np.nan)
-    source = ds.attrs.get("source", "trajectory")
-    normal, xyz = _level(xyz, plane)
+    return times, names, xyz, tilt_in, ds.attrs.get("source", "trajectory")
 
-    # still bodies (a reference on the frame, a parked car) say nothing of the centre
-    still = still_bodies(xyz)
-    moving = ~still if (~still).any() else np.ones(nv, bool)
+
+def _first_centre(ds, xyz, names, moving, centre):
+    """``(method, centre, centre_from)``: how the centre is found (``dynamics``,
+    ``circle``, ``given``, ``sheet-coordinates``) and the centre (m) before
+    any dynamics fit: the circle fit of the moving bodies for the two fits."""
     lab = ds.attrs.get("coordinates", "sheet" if "scenario" in ds.attrs else "lab") != "sheet"
     method = ("dynamics" if lab else "sheet-coordinates") if centre is None else \
         centre if isinstance(centre, str) else "given"
-    centre_from, note, se = "", "", (math.nan, math.nan)
+    centre_from = ""
     if method in CENTRE_METHODS:
         centre = fit_centre(xyz[:, moving, 0].ravel(), xyz[:, moving, 1].ravel())
         centre_from = "fitted to " + ", ".join(str(n) for n, m in zip(names, moving) if m)
@@ -375,25 +412,7 @@ def prepare(ds: xr.Dataset, *, centre=None, plane="level", max_gap: int = DEFAUL
         centre = ()
     if len(centre) != 2 or not all(math.isfinite(c) for c in centre):
         raise ValueError(f"centre = {centre!r} is not allowed: give two finite numbers (m)")
-    min_duration = 2 * window if min_duration is None else float(min_duration)
-    options = dict(max_gap=max_gap, split_gap=float(split_gap), window=window, polyorder=polyorder,
-                   min_duration=min_duration)
-
-    def derive(c):
-        return dict(_derive(times, xyz - np.array([c[0], c[1], 0.0]), tilt_in, names, source, **options),
-                    times=times)
-
-    derived = derive(centre)
-    if method == "dynamics":
-        found = dynamics_centre(_centre_samples(derived, moving))
-        if found.usable:
-            centre, se = (centre[0] + found.shift[0], centre[1] + found.shift[1]), found.shift_se
-            method, derived = "dynamics-fit", derive(centre)
-        else:
-            method, note = "circle-fit", f"the dynamics do not fix the centre: {found.reason}"
-    elif method == "circle":
-        method = "circle-fit"
-    return _assemble(ds, derived, names, still, normal, centre, se, method, centre_from, note, options, 1.0 / dt)
+    return method, centre, centre_from
 
 
 def _assemble(ds, derived, names, still, normal, centre, se, method, centre_from, note, options, rate):
