@@ -268,6 +268,33 @@ def read_motive_header(path) -> MotiveHeader:
     X, Y, Z, W, ...) of a Motive CSV export; raises RecordingError naming the
     line of any problem."""
     path = Path(path)
+    rows, offset = _header_rows(path)
+    metadata, frame_rate, rotation_type, unit = _metadata(path, rows[0][1])
+    axis_line, axis_row = rows[-1]
+    component_line, component_row, (type_line, type_row), (name_line, name_row), (_, id_row) = \
+        _asset_rows(path, rows)
+    n_fields = max(len(r) for _, r in rows[1:])
+    axis_names = [_cell(axis_row, j) for j in range(len(axis_row))]
+    if "Time (Seconds)" not in axis_names:
+        _fail(path, axis_line, "the axis row has no 'Time (Seconds)' column")
+    time_column = axis_names.index("Time (Seconds)")
+    found, marker_columns = _asset_columns(n_fields, type_row, name_row, id_row, component_row, axis_row)
+    markers = tuple((name, tuple(entry[("Position", a)] for a in "XYZ")) for (name, _), entry in
+                    marker_columns.items() if all(("Position", a) in entry for a in "XYZ"))
+    asset_types = tuple(sorted({_cell(type_row, j) for j in range(2, n_fields)} - {""}))
+    bodies = _rigid_bodies(path, found, rotation_type, component_line, name_line)
+    return MotiveHeader(metadata, frame_rate, rotation_type, LENGTH_UNITS[unit.lower()], 0, time_column,
+                        tuple(bodies), markers, asset_types, type_line, n_fields, axis_line + 1, offset)
+
+
+def _cell(row, j):
+    """Field j of a header row, stripped; "" beyond its end."""
+    return row[j].strip() if j < len(row) else ""
+
+
+def _header_rows(path):
+    """``(rows, offset)``: (line number, fields) of every header row up to
+    and including the axis row (``Frame,...``) and the byte offset after it."""
     rows: list[tuple[int, list[str]]] = []
     offset = 0
     with open(path, "rb") as f:
@@ -284,7 +311,12 @@ def read_motive_header(path) -> MotiveHeader:
         else:
             _fail(path, HEADER_LINES_MAX, "no 'Frame,Time (Seconds),...' row in the first "
                                           f"{HEADER_LINES_MAX} lines: not a Motive CSV export")
-    first_line, first = rows[0]
+    return rows, offset
+
+
+def _metadata(path, first):
+    """``(metadata, frame rate (Hz), rotation type, length unit)`` of the
+    first row (``Format Version,...``), each checked."""
     if not first or first[0].strip() != "Format Version":
         _fail(path, 1, "not a Motive CSV export: the first row must start with 'Format Version'")
     metadata = {first[k].strip(): first[k + 1].strip() for k in range(0, len(first) - 1, 2) if first[k].strip()}
@@ -304,8 +336,15 @@ def read_motive_header(path) -> MotiveHeader:
     if unit.lower() not in LENGTH_UNITS:
         _fail(path, 1, f"Length Units = {unit!r} is not allowed: Meters, Centimeters, Millimeters, "
                        "Inches or Feet")
+    return metadata, frame_rate, rotation_type, unit
 
-    axis_line, axis_row = rows[-1]
+
+def _asset_rows(path, rows):
+    """The rows between the metadata and the axis row: ``(component line,
+    component row, (line, Type row), (line, Name row), (line, ID row))``,
+    the component row being the last unlabelled one (an absent ID row is
+    ``(0, [])``)."""
+    axis_line = rows[-1][0]
     labelled: dict[str, tuple[int, list[str]]] = {}
     unlabelled: list[tuple[int, list[str]]] = []
     for number, fields in rows[1:-1]:
@@ -322,31 +361,27 @@ def read_motive_header(path) -> MotiveHeader:
     for needed in ("Type", "Name"):
         if needed not in labelled:
             _fail(path, component_line, f"no '{needed}' row in the header")
-    type_line, type_row = labelled["Type"]
-    name_line, name_row = labelled["Name"]
-    id_row = labelled.get("ID", (0, []))[1]
-    n_fields = max(len(r) for _, r in rows[1:])
+    return component_line, component_row, labelled["Type"], labelled["Name"], labelled.get("ID", (0, []))
 
-    def cell(row, j):
-        return row[j].strip() if j < len(row) else ""
 
-    axis_names = [cell(axis_row, j) for j in range(len(axis_row))]
-    if "Time (Seconds)" not in axis_names:
-        _fail(path, axis_line, "the axis row has no 'Time (Seconds)' column")
-    time_column = axis_names.index("Time (Seconds)")
-
+def _asset_columns(n_fields, type_row, name_row, id_row, component_row, axis_row):
+    """Per rigid body and per marker ((name, id)), the column of each
+    (component, axis)."""
     found: dict[tuple[str, str], dict] = {}
     marker_columns: dict[tuple[str, str], dict] = {}
     for j in range(n_fields):
-        kind = cell(type_row, j)
+        kind = _cell(type_row, j)
         if kind not in ("Rigid Body", "Marker"):
             continue
-        key = (cell(name_row, j), cell(id_row, j))
+        key = (_cell(name_row, j), _cell(id_row, j))
         entry = (found if kind == "Rigid Body" else marker_columns).setdefault(key, {})
-        entry[(cell(component_row, j), cell(axis_row, j))] = j
-    markers = tuple((name, tuple(entry[("Position", a)] for a in "XYZ")) for (name, _), entry in
-                    marker_columns.items() if all(("Position", a) in entry for a in "XYZ"))
-    asset_types = tuple(sorted({cell(type_row, j) for j in range(2, n_fields)} - {""}))
+        entry[(_cell(component_row, j), _cell(axis_row, j))] = j
+    return found, marker_columns
+
+
+def _rigid_bodies(path, found, rotation_type, component_line, name_line) -> list:
+    """A :class:`RigidBody` per rigid body found (named ``NAME#ID`` where
+    names repeat); its rotation columns () unless all are there."""
     bodies = []
     names = [name for name, _ in found]
     for (name, ident), entry in found.items():
@@ -360,8 +395,7 @@ def read_motive_header(path) -> MotiveHeader:
             rotation = ()
         label = name if names.count(name) == 1 else f"{name}#{ident}"
         bodies.append(RigidBody(label, ident, position, rotation, name_line))
-    return MotiveHeader(metadata, frame_rate, rotation_type, LENGTH_UNITS[unit.lower()], 0, time_column,
-                        tuple(bodies), markers, asset_types, type_line, n_fields, axis_line + 1, offset)
+    return bodies
 
 
 def _no_rigid_body(path, header):
