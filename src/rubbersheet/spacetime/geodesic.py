@@ -507,6 +507,23 @@ def geodesic(metric: Metric, position, velocity, span, *, parameter: str = "prop
     -------
     Geodesic
     """
+    x0, u0 = _checked_start(metric, position, velocity, parameter)
+    s0, s1 = _checked_span(span, rtol, atol, event_tol)
+    spec, terminal, names = _event_spec(metric, x0, record_apsides, radius_bounds, crossings)
+    ts = _checked_samples(samples, s0, s1)
+    integrate, monitor = _entry_points(metric)
+    y0 = np.concatenate([x0, u0, [0.0]])
+    run = np.concatenate([[PARAMETERS[parameter]], metric.params])
+    shared = (metric.data, spec)
+    r = integrate(y0, s0, s1, shared, run, ts, float(rtol), float(atol), terminal, int(max_steps),
+                  float(event_tol), float(first_step))
+    return _geodesic_of(metric, parameter, ts, y0, names, r, monitor)
+
+
+def _checked_start(metric, position, velocity, parameter):
+    """``(x0, u0)`` as float arrays, after checking the metric, the parameter
+    and that u0 is a timelike four-velocity (g(u, u) = -1; u^0 > 0 for
+    coordinate time)."""
     if not isinstance(metric, Metric):
         raise ValueError(f"metric = {metric!r} is not allowed: must be a spacetime.Metric")
     if parameter not in PARAMETERS:
@@ -522,6 +539,11 @@ def geodesic(metric: Metric, position, velocity, span, *, parameter: str = "prop
                          "g(u, u) = -1 (build one with timelike_velocity)")
     if parameter == "coordinate_time" and not u0[0] > 0:
         raise ValueError("velocity is not allowed: u^0 must be > 0 to use coordinate time")
+    return x0, u0
+
+
+def _checked_span(span, rtol, atol, event_tol):
+    """``(s0, s1)`` of the span, after checking it and the tolerances."""
     s0, s1 = (float(v) for v in span)
     if not (math.isfinite(s0) and math.isfinite(s1) and s1 != s0):
         raise ValueError(f"span = {span!r} is not allowed: need two different finite values")
@@ -529,7 +551,13 @@ def geodesic(metric: Metric, position, velocity, span, *, parameter: str = "prop
                             ("event_tol", event_tol, event_tol > 0)):
         if not (math.isfinite(value) and ok):
             raise ValueError(f"{name} = {value!r} is not allowed")
+    return s0, s1
 
+
+def _event_spec(metric, x0, record_apsides, radius_bounds, crossings):
+    """``(spec, terminal, names)`` of the events: the apsides (logged), the
+    radius bounds (terminal) and the further crossings, in that order."""
+    D = metric.dimension
     spec, terminal, names = [], [], []
     if record_apsides and metric.chart is not None:
         if metric.chart == "cartesian":
@@ -558,34 +586,45 @@ def geodesic(metric: Metric, position, velocity, span, *, parameter: str = "prop
         spec.append((CROSSING, int(index), float(value)))
         terminal.append(bool(stop))
         names.append(f"crossing[{k}]")
-    spec = np.array(spec, dtype=np.float64).reshape(-1, 3)
-    terminal = np.array(terminal, dtype=np.bool_)
+    return np.array(spec, dtype=np.float64).reshape(-1, 3), np.array(terminal, dtype=np.bool_), names
 
+
+def _checked_samples(samples, s0, s1) -> np.ndarray:
+    """The sample values as a float array (empty for None), checked to be
+    finite, sorted in the direction of integration and within the span."""
     direction = 1.0 if s1 > s0 else -1.0
     ts = np.zeros(0) if samples is None else np.ascontiguousarray(samples, dtype=np.float64).ravel()
     if ts.size and (not np.all(np.isfinite(ts)) or np.any(np.diff(ts) * direction < 0)
                     or (ts[0] - s0) * direction < 0 or (ts[-1] - s1) * direction > 0):
         raise ValueError("samples must be finite, sorted and lie within span")
+    return ts
 
+
+def _entry_points(metric):
+    """``(integrate, monitor)`` of the metric's kernel: the ones cached on
+    disk for a built-in kernel, else compiled in this process."""
     if metric.kernel in CACHED:
         integrate, monitor, _ = CACHED[metric.kernel]
-    else:
-        rhs, monitor, _ = compiled(metric.kernel, D)
+        return integrate, monitor
+    rhs, monitor, _ = compiled(metric.kernel, metric.dimension)
 
-        def integrate(*args):
-            return dopri.integrate(rhs, spec_events, *args)
-    y0 = np.concatenate([x0, u0, [0.0]])
-    run = np.concatenate([[PARAMETERS[parameter]], metric.params])
-    shared = (metric.data, spec)
-    r = integrate(y0, s0, s1, shared, run, ts, float(rtol), float(atol), terminal, int(max_steps),
-                  float(event_tol), float(first_step))
-    samples_y, n_filled, status = r[0], int(r[1]), int(r[2])
+    def integrate(*args):
+        return dopri.integrate(rhs, spec_events, *args)
+
+    return integrate, monitor
+
+
+def _geodesic_of(metric, parameter, ts, y0, names, r, monitor) -> Geodesic:
+    """The :class:`Geodesic` of the integrator's result ``r`` (RuntimeError
+    if the integration failed), with the monitors at the samples and the
+    end points."""
+    D = metric.dimension
+    samples_y, status = r[0], int(r[2])
     if status < 0:
         raise RuntimeError(f"geodesic integration failed: {dopri.STATUS[status]} at parameter {r[3]:.6g} "
                            "(the metric may have become degenerate there, e.g. alpha^2 <= 0)")
     norm_s, momenta = monitor(samples_y, metric.params, metric.data)
     end_norm, end_momenta = monitor(np.vstack([y0, r[4]]), metric.params, metric.data)
-    out = Geodesic(metric, parameter, ts, samples_y[:, :D].copy(), samples_y[:, D:2 * D].copy(),
-                   samples_y[:, 2 * D].copy(), norm_s, momenta, status, float(r[3]), r[4].copy(), names,
-                   r[5], r[6], r[7], r[8], int(r[10]), int(r[11]), y0, end_norm, end_momenta)
-    return out
+    return Geodesic(metric, parameter, ts, samples_y[:, :D].copy(), samples_y[:, D:2 * D].copy(),
+                    samples_y[:, 2 * D].copy(), norm_s, momenta, status, float(r[3]), r[4].copy(), names,
+                    r[5], r[6], r[7], r[8], int(r[10]), int(r[11]), y0, end_norm, end_momenta)
