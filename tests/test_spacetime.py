@@ -94,6 +94,33 @@ def test_perturbative_error_shrinks_like_eccentricity_squared():
     assert orbit.precession_perturbative == pytest.approx(2 * math.pi / math.sqrt(orbit.omega_squared) - 2 * math.pi)
 
 
+def test_first_order_precession_is_minus_pi_r_k_prime_over_k():
+    """-pi r_c k'_c / k_c (paper, after eq. ddu) against k' taken independently:
+    a power law k = a r^p has r k'/k = p exactly; the membrane's k(r) by a
+    central difference of the physics layer's slope (not the turning law's
+    five-point formula)."""
+    for p in (-0.4, 0.05, 1.5):
+        law = TurningLaw.function(lambda r: 0.05 * r**p, 0.1, 1.1)
+        st = AxisymmetricSpacetime(law, V)
+        (orbit,) = st.circular_orbits()
+        assert orbit.radius == pytest.approx((V**2 / 0.05) ** (1 / (p + 1)), rel=1e-9)
+        assert st.precession_first_order(orbit.radius) == pytest.approx(-math.pi * p, rel=1e-7)
+    rc, h = ST.circular_orbits()[0].radius, 1e-5
+
+    def k(r):
+        _, grad = SHEET.lone_vehicle_heights([[r, 0.0]], HEAVY.mass, HEAVY.radius)
+        return HEAVY.turning * GRAVITY * grad[0, 0]
+
+    by_difference = -math.pi * rc * (k(rc + h) - k(rc - h)) / (2 * h) / k(rc)
+    assert ST.precession_first_order(rc) == pytest.approx(by_difference, rel=1e-7)
+    # first order in omega^2 - 1: close to 2 pi / omega - 2 pi only where r_c k'/k is small
+    gentle = AxisymmetricSpacetime(TurningLaw.function(lambda r: 0.05 * r**0.05, 0.1, 1.1), V)
+    (orbit,) = gentle.circular_orbits()
+    assert gentle.precession_first_order(orbit.radius) == pytest.approx(orbit.precession_perturbative, rel=0.05)
+    with pytest.raises(ValueError, match="r_circular"):
+        ST.precession_first_order(2.0)
+
+
 def test_heavy_car_precesses_retrograde_and_light_car_prograde():
     """paper Fig. prograde: the sign of the precession is minus that of k'(r_c).
     The light car's k falls off the cap (k' < 0 near r = 0.3 m); at the speed

@@ -366,6 +366,18 @@ class AxisymmetricSpacetime:
                              f"(omega^2 = {orbit.omega_squared:.6g} <= 0)")
         return orbit.precession_perturbative
 
+    def precession_first_order(self, r_circular: float) -> float:
+        """-pi r_c k'_c / k_c (rad, > 0 prograde) at the circular orbit at
+        r_circular (m): the paper's first-order expansion of Delta phi_prec =
+        2 pi / omega - 2 pi for omega^2 near 1 (main text after eq. ddu,
+        "Delta phi_prec = 2 pi/omega_c - 2 pi ~ -pi r_c k'_c/k_c"). In general
+        -pi (omega^2 - 1) with the omega^2 of :class:`CircularOrbit` (the
+        paper's formula for Psi = 1); defined for unstable orbits too. Its
+        error is of order (omega^2 - 1)^2: for the heavy car, where r_c k'/k is
+        of order 1, only its sign is meaningful."""
+        rc = float(self.turning.check_radius("r_circular", _finite("r_circular", r_circular)))
+        return -math.pi * (self._circular(rc).omega_squared - 1.0)
+
     def radial_period_angle(self, r_minus: float, r_plus: float, *, nodes: int = QUADRATURE_NODES) -> float:
         """Azimuth swept in one radial period (rad), 2 int_{r-}^{r+} dphi/dr dr,
         with dphi/dr = Psi / (r sqrt(v^2 r^2 e^{-2K/v^2} / ell^2 - 1)) from eq.
