@@ -12,7 +12,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .. import plot  # noqa: F401  (selects the Agg backend)
 from ..analysis.orbits import clean_apsides, precession_per_period
@@ -51,29 +50,27 @@ class Context:
         return name
 
 
-def turning_strength(membrane, vehicle, r):
-    """k(r) = C g dz/dr of a lone vehicle (m/s^2), vectorised over r."""
-    r = np.atleast_1d(np.asarray(r, dtype=float))
-    _, grad = membrane.lone_vehicle_heights(np.column_stack([r, 0 * r]), vehicle.mass, vehicle.radius)
-    return vehicle.turning * GRAVITY * grad[:, 0]
+def turning_law(membrane, vehicle):
+    """k(r) = C g dz/dr of ``vehicle`` alone on ``membrane`` (m/s^2; its slope
+    and derivative too): :meth:`rubbersheet.spacetime.TurningLaw.membrane`."""
+    from ..spacetime import TurningLaw
+
+    return TurningLaw.membrane(membrane, vehicle)
 
 
-def circular_radii(membrane, vehicle, speed, lo=None, hi=None):
-    """Every r_c in the sheet with k(r_c) = v^2 / r_c (paper eq. reformulate2)."""
-    lo = lo or membrane.cap_radius + vehicle.radius + 1e-3
-    hi = hi or membrane.radius - vehicle.radius - 1e-3
-    grid = np.linspace(lo, hi, 400)
-    f = turning_strength(membrane, vehicle, grid) - speed**2 / grid
-    g = lambda r: turning_strength(membrane, vehicle, r)[0] - speed**2 / r
-    return [brentq(g, grid[i], grid[i + 1], xtol=1e-13) for i in np.flatnonzero(f[:-1] * f[1:] < 0)]
+def circular_orbits_of(membrane, vehicle, speed) -> list:
+    """Every circular orbit r k(r_c) = v^2 of ``vehicle`` alone on ``membrane``
+    at ``speed`` (m/s; paper eq. reformulate2), with its omega^2 and
+    perturbative precession: :meth:`AxisymmetricSpacetime.circular_orbits
+    <rubbersheet.spacetime.AxisymmetricSpacetime.circular_orbits>`."""
+    from ..spacetime import AxisymmetricSpacetime
+
+    return AxisymmetricSpacetime.membrane(membrane, vehicle, speed).circular_orbits()
 
 
-def perturbative_precession(membrane, vehicle, rc):
-    """2 pi / omega - 2 pi with omega^2 = 1 + r_c k'_c / k_c (paper, spacetime section)."""
-    h = 1e-6
-    k = turning_strength(membrane, vehicle, [rc - h, rc, rc + h])
-    omega2 = 1 + rc * (k[2] - k[0]) / (2 * h) / k[1]
-    return 2 * math.pi / math.sqrt(omega2) - 2 * math.pi if omega2 > 0 else math.nan
+def circular_radii(membrane, vehicle, speed) -> list:
+    """The radii r_c (m) of :func:`circular_orbits_of`."""
+    return [orbit.radius for orbit in circular_orbits_of(membrane, vehicle, speed)]
 
 
 # -- sections ---------------------------------------------------------------
@@ -113,12 +110,12 @@ def membrane_shape(ctx: Context) -> Section:
 def turning_constant_section(ctx: Context) -> Section:
     m = Membrane.preset("paper-D9.6")
     r = np.linspace(0.15, 1.1, 200)
-    k = turning_strength(m, HEAVY, r)
-    _, grad = m.lone_vehicle_heights(np.column_stack([r, 0 * r]), HEAVY.mass, HEAVY.radius)
-    tilt = np.degrees(np.arctan(np.abs(grad[:, 0])))
+    law = turning_law(m, HEAVY)
+    k = law(r)
+    tilt = np.degrees(np.arctan(np.abs(law.slope(r))))
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(r, k, label="k(r) = C g dz/dr (exact annulus)")
-    ax.plot(r, turning_strength(Membrane.preset("paper-D9.6", green="disc", slope="height-profile"), HEAVY, r),
+    ax.plot(r, turning_law(Membrane.preset("paper-D9.6", green="disc", slope="height-profile"), HEAVY)(r),
             ":", label="paper's model (disc images, height-profile slope)")
     ax.set(xlabel="r (m)", ylabel="k (m/s^2)", title="heavy car, D = 9.6 cm")
     twin = ax.twinx()
@@ -149,7 +146,7 @@ def circular_orbits(ctx: Context) -> Section:
     ax.plot(r, 1 / r, "k--", label="1/r")
     for name, depth in DEPRESSIONS.items():
         m = Membrane.preset(name)
-        ax.plot(r, turning_strength(m, HEAVY, r) / V_HEAVY**2, label=f"k/v^2, D = {100 * depth:.1f} cm")
+        ax.plot(r, turning_law(m, HEAVY)(r) / V_HEAVY**2, label=f"k/v^2, D = {100 * depth:.1f} cm")
         rc = circular_radii(m, HEAVY, V_HEAVY)
         text = ", ".join(f"{x:.3f} m" for x in rc) or "none"
         paper = "about 0.6 m (main text, Fig. precession a)" if name == "paper-D13.9" else "not stated"
@@ -170,11 +167,11 @@ def retrograde_precession(ctx: Context) -> Section:
     field = MembraneField(m)
     run = simulate(field, [HEAVY], [initial_state(0.8, 0.0, math.pi / 2)], 120.0, sample_rate=30.0)
     prec = math.degrees(precession_per_period(run.apsides[0]))
-    rc = circular_radii(m, HEAVY, V_HEAVY)[0]
-    pert = math.degrees(perturbative_precession(m, HEAVY, rc))
-    paper_model = Membrane.preset("paper-D13.9", green="disc", slope="height-profile")
-    paper_rc = circular_radii(paper_model, HEAVY, V_HEAVY)[0]
-    paper_pert = math.degrees(perturbative_precession(paper_model, HEAVY, paper_rc))
+    orbit = circular_orbits_of(m, HEAVY, V_HEAVY)[0]
+    rc, pert = orbit.radius, _degrees(orbit.precession_perturbative)
+    paper_orbit = circular_orbits_of(Membrane.preset("paper-D13.9", green="disc", slope="height-profile"), HEAVY,
+                                     V_HEAVY)[0]
+    paper_rc, paper_pert = paper_orbit.radius, _degrees(paper_orbit.precession_perturbative)
     r0s = np.linspace(0.3, 1.0, 8 if ctx.quick else 36)
     fig, (top, side) = plt.subplots(1, 2, figsize=(11, 4.4), constrained_layout=True)
     top.plot(run.states[:, 0, 0], run.states[:, 0, 1], lw=0.7)
@@ -306,8 +303,9 @@ def light_car(ctx: Context) -> Section:
     top.plot(run.states[:, 0, 0], run.states[:, 0, 1], lw=0.7)
     top.set(aspect="equal", xlabel="x (m)", ylabel="y (m)", title=f"light car, D = 17 cm: {run.outcome[0]}")
     r = np.linspace(0.1, 1.1, 300)
-    side.plot(r, turning_strength(m, car, r) / v**2, label="light car k/v^2 (v = 0.11 m/s)")
-    side.plot(r, turning_strength(m, HEAVY, r) / V_HEAVY**2, label="heavy car k/v^2 (v = 0.2 m/s)")
+    law = turning_law(m, car)
+    side.plot(r, law(r) / v**2, label="light car k/v^2 (v = 0.11 m/s)")
+    side.plot(r, turning_law(m, HEAVY)(r) / V_HEAVY**2, label="heavy car k/v^2 (v = 0.2 m/s)")
     side.plot(r, 1 / r, "k--", label="1/r")
     side.set(xlabel="r (m)", ylabel="k/v^2 and 1/r (1/m)", ylim=(0, 12),
              title="k decreasing at r_c gives prograde precession")
@@ -323,8 +321,7 @@ def light_car(ctx: Context) -> Section:
             f"annulus with the tilt has it at {', '.join(f'{x:.2f}' for x in rc) or 'none'} m, so the orbit from 0.2 m is "
             "eccentric and its precession larger"),
         Row("sign of k'(r_c) for the light car", "negative (Fig. prograde b)",
-            "negative" if rc and np.gradient(turning_strength(m, car, [rc[0] - 1e-4, rc[0] + 1e-4]))[0] < 0
-            else "positive or no r_c", "agrees" if rc else "differs"),
+            "negative" if rc and law.derivative(rc[0]) < 0 else "positive or no r_c", "agrees" if rc else "differs"),
     ]
     return Section("light", "Prograde precession of the light car", "Fig. prograde; Movie S3",
                    "Left: the light car (45 g, R_v = 4 cm) started at r0 = 0.2 m on the D = 17 cm sheet, "
@@ -436,8 +433,7 @@ def effective_potential(ctx: Context) -> Section:
         simulated = precession_per_period(run.apsides[0])
         if predicted is not None and simulated is not None:
             gaps.append(abs(math.degrees(predicted - simulated)))
-    k = turning_strength(Membrane.preset("paper-D9.6"), HEAVY, [orbit.radius - 1e-6, orbit.radius, orbit.radius + 1e-6])
-    first_order = -math.pi * orbit.radius * (k[2] - k[0]) / 2e-6 / k[1]
+    first_order = st.precession_first_order(orbit.radius)
     exact_pert = st.precession_perturbative(orbit.radius)
     ell_formula = V_HEAVY * orbit.radius * math.exp(-float(st.exponent(orbit.radius)))
     rows = [
@@ -739,10 +735,9 @@ def _model_numbers(ctx: Context, slope: str) -> dict:
     from ..experiments import cohesion_experiment, cohesion_table, controller_experiment, controller_table
 
     out = {}
-    m = Membrane.preset("paper-D13.9", slope=slope)
-    out["rc"] = circular_radii(m, HEAVY, V_HEAVY)[0]
-    omega = 2 * math.pi / (perturbative_precession(m, HEAVY, out["rc"]) + 2 * math.pi)
-    out["steepness"] = omega**2 - 1  # r_c k'_c / k_c
+    orbit = circular_orbits_of(Membrane.preset("paper-D13.9", slope=slope), HEAVY, V_HEAVY)[0]
+    out["rc"] = orbit.radius
+    out["steepness"] = orbit.omega_squared - 1  # r_c k'_c / k_c
     out["eccentric"] = float(_heavy_precessions("paper-D13.9", slope, (0.8,))[0])
     r0s = np.linspace(0.3, 1.0, 8 if ctx.quick else 15)
     out["fig2d"] = {}
@@ -753,9 +748,8 @@ def _model_numbers(ctx: Context, slope: str) -> dict:
                               circular_radii(Membrane.preset(name, slope=slope), HEAVY, V_HEAVY)[0])
     out["light"] = {r0: _light_precession(slope, r0) for r0 in (0.69, 0.2)}
     out["light_offsets"] = {r0: _light_offsets(slope, r0, target, tol) for r0, target, tol in LIGHT_TARGETS}
-    _, grad = Membrane.preset("paper-D9.6", slope=slope).lone_vehicle_heights([[0.6, 0.0]], HEAVY.mass,
-                                                                               HEAVY.radius)
-    out["tilt"] = math.degrees(math.atan(abs(grad[0, 0])))
+    out["tilt"] = math.degrees(math.atan(abs(float(turning_law(Membrane.preset("paper-D9.6", slope=slope),
+                                                              HEAVY).slope(0.6)))))
     ratios = (1.0, 1.3, 1.37) if ctx.quick else (1.0, 1.15, 1.3, 1.37, 1.45, 1.6)
     out["cohesion"] = cohesion_table(ctx.cached(cohesion_experiment, ratios, slope=slope))
     out["cohesion_sheets"] = {name: cohesion_table(ctx.cached(cohesion_experiment, CONTACT_RATIOS, slope=slope,
