@@ -4,7 +4,7 @@ The heavy car at 0.2 m/s on the D = 9.6 cm sheet: V(r; ell) (paper eq.
 effPot) for a family of ell with the circular orbit (V = 1/2 at its minimum,
 ell = ell_max) and the minima of the other curves marked; and the precession
 per radial period (quadrature of eq. du2) against 1/ell for starts at 90 deg.
-The drawing is :mod:`rubbersheet.spacetime.figures` (as ``rubbersheet
+The drawing is :mod:`rubbersheet.plot.spacetime` (as ``rubbersheet
 spacetime`` draws it). Run: python examples/effective_potential.py [output.png]
 """
 
@@ -15,8 +15,9 @@ import numpy as np
 from rubbersheet import Membrane
 from rubbersheet.io.files import save_figure
 from rubbersheet.physics.vehicle import Vehicle
-from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw, figures
-from rubbersheet.spacetime.figures import potential_family, precession_against_inverse_ell
+from rubbersheet.plot import spacetime as figures
+from rubbersheet.plot.spacetime import potential_family, precession_against_inverse_ell
+from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw
 
 __all__ = ["spacetime", "potential_family", "precession_against_inverse_ell", "main"]
 SPEED = 0.2  # m/s

@@ -4,7 +4,7 @@
 The heavy car starts at r = 0.7 m, heading 75 deg, on the D = 13.9 cm sheet:
 the engine's path and the geodesic of the vehicle metric coincide (to 1e-10 m);
 the spatial geodesic of the sheet (eq. spaGeod, a car with locked wheels) runs
-nearly straight. The drawing is :func:`rubbersheet.spacetime.figures.geodesics_figure`.
+nearly straight. The drawing is :func:`rubbersheet.plot.spacetime.geodesics_figure`.
 Run: python examples/geodesic_vs_vehicle.py [output.png]
 """
 
@@ -17,7 +17,7 @@ from rubbersheet.engine.simulate import initial_state, simulate
 from rubbersheet.io.files import save_figure
 from rubbersheet.physics.vehicle import Vehicle
 from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw
-from rubbersheet.spacetime.figures import geodesics_figure
+from rubbersheet.plot.spacetime import geodesics_figure
 
 SHEET, CAR, SPEED = Membrane.preset("paper-D13.9"), Vehicle.preset("paper-heavy"), 0.2
 R0, HEADING = 0.7, math.radians(75)

@@ -15,7 +15,7 @@ from rubbersheet.physics.vehicle import Vehicle
 from rubbersheet.plot.movie import MIN_FONT_PX, SheetMovie, vehicles_of
 from rubbersheet.plot.surface import membrane_3d_figure
 from rubbersheet.spacetime import AxisymmetricSpacetime, TurningLaw
-from rubbersheet.spacetime import figures as spacetime_figures
+from rubbersheet.plot import spacetime as spacetime_figures
 
 SHEET = Membrane.preset("paper-D13.9")
 UNIT = re.compile(r"[(\[][^()\[\]]+[)\]]")  # "(m)", "[m/s]", "(dimensionless)", ...

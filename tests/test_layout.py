@@ -108,7 +108,9 @@ def test_command_modules_do_not_import_the_app():
 
 @pytest.mark.parametrize("old, new, attribute", [("rubbersheet.fem", "rubbersheet.physics.fem", "solve"),
                                                   ("rubbersheet.runner", "rubbersheet.experiments.runner",
-                                                   "run_scenario")])
+                                                   "run_scenario"),
+                                                  ("rubbersheet.spacetime.figures", "rubbersheet.plot.spacetime",
+                                                   "potential_figure")])
 def test_moved_modules_answer_to_their_old_names(old, new, attribute):
     code = (f"import warnings, importlib; warnings.simplefilter('error')\n"
             f"try:\n    importlib.import_module({old!r})\nexcept DeprecationWarning as w:\n    print(w)\n"

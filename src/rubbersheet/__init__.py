@@ -54,6 +54,8 @@ def __dir__():
 MOVED = {
     "rubbersheet.fem": "rubbersheet.physics.fem",
     "rubbersheet.runner": "rubbersheet.experiments.runner",
+    # the spacetime's figures moved to the plot layer; a spacetime module may not import it
+    "rubbersheet.spacetime.figures": "rubbersheet.plot.spacetime",
 }
 
 

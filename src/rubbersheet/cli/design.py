@@ -75,7 +75,7 @@ def design(
     from ..experiments import schwarzschild as analog
     from ..io.files import atomic_path, save_figure
     from ..io.speedtable import write_table
-    from ..spacetime.figures import design_figure
+    from ..plot.spacetime import design_figure
 
     check_output_dir(output, writes=DESIGN_FILES)
     result = analog.programme(sheet, car, mass, r_min, r_max, radii=radii, r_periapsis=periapsis,

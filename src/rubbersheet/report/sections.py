@@ -417,7 +417,7 @@ def _heavy_spacetime(preset):
 
 
 def effective_potential(ctx: Context) -> Section:
-    from ..spacetime import figures
+    from ..plot import spacetime as figures
 
     st = _heavy_spacetime("paper-D9.6")
     orbit = figures.reference_orbit(st)
@@ -456,7 +456,7 @@ def effective_potential(ctx: Context) -> Section:
 
 
 def geodesics_section(ctx: Context) -> Section:
-    from ..spacetime import figures
+    from ..plot import spacetime as figures
 
     m = Membrane.preset("paper-D13.9")
     st = _heavy_spacetime("paper-D13.9")
@@ -657,7 +657,7 @@ def schwarzschild_analog(ctx: Context) -> Section:
     """The speed table that makes the heavy car's near-circular orbits precess
     as Schwarzschild's, and one eccentric orbit, verified by simulation."""
     from ..experiments import schwarzschild as analog
-    from ..spacetime.figures import design_figure
+    from ..plot.spacetime import design_figure
 
     periods = 2 if ctx.quick else 5
     result = analog.programme("paper-D13.9", "paper-heavy", 0.02, 0.4, 0.8, radii=8, periods=periods,
