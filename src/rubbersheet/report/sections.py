@@ -59,7 +59,7 @@ def turning_law(membrane, vehicle):
 
 
 def circular_orbits_of(membrane, vehicle, speed) -> list:
-    """Every circular orbit r k(r_c) = v^2 of ``vehicle`` alone on ``membrane``
+    """Every circular orbit r_c k(r_c) = v^2 of ``vehicle`` alone on ``membrane``
     at ``speed`` (m/s; paper eq. reformulate2), with its omega^2 and
     perturbative precession: :meth:`AxisymmetricSpacetime.circular_orbits
     <rubbersheet.spacetime.AxisymmetricSpacetime.circular_orbits>`."""
