@@ -8,6 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from rubbersheet.cli import app
+from rubbersheet.report.html import data_uri
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARTIFACTS = Path(os.environ.get("RUBBERSHEET_ARTIFACTS", "test-artifacts"))
@@ -29,8 +30,8 @@ def test_report_is_self_contained(report):
     assert "http://" not in html and "https://" not in html  # no network needed
     images = sorted(p.name for p in report.parent.glob("*.png"))
     assert len(images) >= 7
-    for name in images:
-        assert f'src="{name}"' in html
+    for name in images:   # each figure beside the page is also inside it, as a data URI
+        assert f'title="{name}"' in html and data_uri(report.parent / name) in html
     assert "differs" in html and "agrees" in html
     assert not list(report.parent.parent.glob(".*part"))
 

@@ -112,7 +112,7 @@ def _file_stem(name: str, used: set) -> str:
 def draw(scenario, setup, st, p, output: Path, stem: str) -> list:
     """Write the three figures of one vehicle; returns their paths."""
     from ..io.files import save_figure
-    from ..spacetime import figures
+    from ..plot import spacetime as figures
 
     r_turning = [x for x in (p.r_minus, p.r_plus) if x is not None]
     prec = _deg(p.precession_quadrature)
