@@ -50,7 +50,7 @@ def test_report_compares_both_slope_models_with_the_experiments(report):
     html = report.read_text()
     start = html.index('<section id="models">')
     table = html[start:html.index("</section>", start)]
-    assert "<th>height-profile (paper&#x27;s model)</th>" in table and "<th>tilt (default)</th>" in table
+    assert "<th>height-profile (exact annulus)</th>" in table and "<th>tilt (default)</th>" in table
     for number in ("about 0.6 m", "+22 +- 16 deg", "+51 deg", "about 10 deg", "about 25 s and 12 s",
                    "A &gt;= 4 avoids contact", "D = 5.3 cm", "D = 9.6 cm"):
         assert number in table, number

@@ -877,11 +877,14 @@ def slope_models(ctx: Context) -> Section:
     return Section("models", "The slope that turns a car: two models against the experiments",
                    "main text; S1; S9 (eq. analSlnMem, Fig. 6a)",
                    "Every experimental number of the paper against the two slope models. height-profile: the "
-                   "gradient of the car's height z_i(x_i) (the paper's model, Fig. 6a, eq. analSlnMem). tilt: the "
+                   "gradient of the car's height z_i(x_i), the paper's slope (Fig. 6a, eq. analSlnMem), here on "
+                   "the exact annulus; the paper's own procedure also takes the heights from the flat disc's "
+                   "images on the capped sheet, which moves r_c to 0.478 m on D = 13.9 cm "
+                   "(rubbersheet validate --model paper-procedure scores it). tilt: the "
                    "slope of the loaded sheet under the car, in which its own dent's image term counts half "
                    "(docs/membrane.md); it agrees with the finite-element surface under a car. The other "
                    "sections of this report show the tilt model (the default).", [], rows,
-                   headers=("quantity", "the paper reports (experiment)", "height-profile (paper's model)",
+                   headers=("quantity", "the paper reports (experiment)", "height-profile (exact annulus)",
                             "agreement", "tilt (default)", "agreement", "note: what would have to change"))
 
 
