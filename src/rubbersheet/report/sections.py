@@ -804,6 +804,13 @@ def _precession_row(name, n, tolerance=0.1):
                     "the sense and where it is smallest; the text states a magnitude only for D = 13.9 cm (above)")
 
 
+def _procedure_rc() -> float:
+    """r_c (m) of the heavy car on D = 13.9 cm by the paper's own procedure:
+    the flat disc's images and the height-profile slope."""
+    return circular_orbits_of(Membrane.preset("paper-D13.9", slope="height-profile", green="disc"), HEAVY,
+                              V_HEAVY)[0].radius
+
+
 def slope_models(ctx: Context) -> Section:
     """Both slope models side by side against every experimental number of the paper."""
     n = {slope: _model_numbers(ctx, slope) for slope in SLOPE_MODELS}
@@ -879,7 +886,7 @@ def slope_models(ctx: Context) -> Section:
                    "Every experimental number of the paper against the two slope models. height-profile: the "
                    "gradient of the car's height z_i(x_i), the paper's slope (Fig. 6a, eq. analSlnMem), here on "
                    "the exact annulus; the paper's own procedure also takes the heights from the flat disc's "
-                   "images on the capped sheet, which moves r_c to 0.478 m on D = 13.9 cm "
+                   f"images on the capped sheet, which moves r_c to {_procedure_rc():.3f} m on D = 13.9 cm "
                    "(rubbersheet validate --model paper-procedure scores it). tilt: the "
                    "slope of the loaded sheet under the car, in which its own dent's image term counts half "
                    "(docs/membrane.md); it agrees with the finite-element surface under a car. The other "
