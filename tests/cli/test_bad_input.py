@@ -163,16 +163,10 @@ def test_membrane_overrides_have_the_same_ranges(tmp_path):
     one_line_exit_2(runner.invoke(app, ["membrane", "--lam", "1e-300", "-o", str(tmp_path)]), "membrane.lam")
 
 
-def test_a_failed_integration_says_which_vehicle_when_and_why(tmp_path, monkeypatch):
-    """The integrator limited to a few steps: the failure is one line, exit 2."""
-    import functools
-
-    from rubbersheet.engine import simulate as engine
-    from rubbersheet.experiments import runner as scenario_runner
-
-    monkeypatch.setattr(scenario_runner, "simulate", functools.partial(engine.simulate, max_steps=2))
+def test_a_failed_integration_says_which_vehicle_when_and_why(tmp_path):
+    """The integrator limited to a few steps (run.max_steps): the failure is one line, exit 2."""
     path = tmp_path / "short.toml"
-    path.write_text(SCENARIO)
+    path.write_text(SCENARIO.replace("[run]\n", "[run]\nmax_steps = 2\n"))
     line = one_line_exit_2(runner.invoke(app, ["simulate", str(path), "-o", str(tmp_path / "o")]),
                            "short.toml", "vehicle 'car'", "failed at t = ", "max_steps exceeded")
     t = float(line.split("failed at t = ")[1].split(" s")[0])
