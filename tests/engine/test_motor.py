@@ -131,7 +131,8 @@ def test_the_motor_acts_in_the_one_run_batch_noisy_and_api_paths():
     for i in (0, 7, 17):
         one = simulate(field, [MOTOR], starts[i:i + 1], 20.0, sample_rate=0)
         assert np.array_equal(one.final[0], batch.final[i])
-    api = rs.simulate(rs.Membrane.preset("paper-D13.9"), MOTOR, initial=starts, duration=20.0, sample_rate=0)
+    api = rs.simulate(rs.Membrane.preset("paper-D13.9"), MOTOR, initial=starts, duration=20.0, sample_rate=0,
+                      atol=1e-12)   # the engine's default (the API's is rtol x 1e-3, as in scenarios)
     assert np.array_equal(api.final, batch.final)
 
     start, det = starts[3:4], simulate(field, [MOTOR], starts[3:4], 10.0, sample_rate=1.0, rtol=1e-11, atol=1e-14)
