@@ -811,6 +811,19 @@ def _procedure_rc() -> float:
                               V_HEAVY)[0].radius
 
 
+def _models_notes() -> str:
+    """What the models' table compares, each slope model named truthfully."""
+    return (
+        "Every experimental number of the paper against the two slope models. height-profile: the "
+        "gradient of the car's height z_i(x_i), the paper's slope (Fig. 6a, eq. analSlnMem), here on "
+        "the exact annulus; the paper's own procedure also takes the heights from the flat disc's "
+        f"images on the capped sheet, which moves r_c to {_procedure_rc():.3f} m on D = 13.9 cm "
+        "(rubbersheet validate --model paper-procedure scores it). tilt: the "
+        "slope of the loaded sheet under the car, in which its own dent's image term counts half "
+        "(docs/membrane.md); it agrees with the finite-element surface under a car. The other "
+        "sections of this report show the tilt model (the default).")
+
+
 def slope_models(ctx: Context) -> Section:
     """Both slope models side by side against every experimental number of the paper."""
     n = {slope: _model_numbers(ctx, slope) for slope in SLOPE_MODELS}
@@ -882,15 +895,7 @@ def slope_models(ctx: Context) -> Section:
                  "v(0) = v0 means its IMU read gamma0 = 15 deg at the start, about twice the model's tilt"),
     ]
     return Section("models", "The slope that turns a car: two models against the experiments",
-                   "main text; S1; S9 (eq. analSlnMem, Fig. 6a)",
-                   "Every experimental number of the paper against the two slope models. height-profile: the "
-                   "gradient of the car's height z_i(x_i), the paper's slope (Fig. 6a, eq. analSlnMem), here on "
-                   "the exact annulus; the paper's own procedure also takes the heights from the flat disc's "
-                   f"images on the capped sheet, which moves r_c to {_procedure_rc():.3f} m on D = 13.9 cm "
-                   "(rubbersheet validate --model paper-procedure scores it). tilt: the "
-                   "slope of the loaded sheet under the car, in which its own dent's image term counts half "
-                   "(docs/membrane.md); it agrees with the finite-element surface under a car. The other "
-                   "sections of this report show the tilt model (the default).", [], rows,
+                   "main text; S1; S9 (eq. analSlnMem, Fig. 6a)", _models_notes(), [], rows,
                    headers=("quantity", "the paper reports (experiment)", "height-profile (exact annulus)",
                             "agreement", "tilt (default)", "agreement", "note: what would have to change"))
 
