@@ -34,7 +34,7 @@ subtracted exactly afterwards. The sum over the point sources is done
     and Gimbutas; ``lfmm2dparttarg`` on the sources, FMM_PRECISION = 3,
     requested accuracy 0.5e-9, measured ~1e-12): O(N).
 
-Both are tested against :func:`greens.pair_green` (tests/test_many.py): the
+Both are tested against :func:`greens.pair_green` (tests/engine/test_many.py): the
 direct sum agrees to ~1e-14 relative, the FMM to ~1e-12. Both return the full slope (lone
 vehicle plus coupling), so a right-hand side does not care which one ran.
 """

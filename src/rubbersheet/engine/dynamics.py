@@ -40,7 +40,7 @@ def _speed_params(run, b):
     """The speed law's SPEED_PARAMS parameters as a tuple (no array view in the
     hot loop: a view costs about 15 % of a batch run); the kernel applies the
     motor limits stored in the last two slots (physics.speed). Written out:
-    tests/test_design.py checks its length against SPEED_PARAMS."""
+    tests/spacetime/test_design.py checks its length against SPEED_PARAMS."""
     return (run[b + SPEED + 0], run[b + SPEED + 1], run[b + SPEED + 2], run[b + SPEED + 3], run[b + SPEED + 4],
             run[b + SPEED + 5], run[b + SPEED + 6], run[b + SPEED + 7], run[b + SPEED + 8], run[b + SPEED + 9],
             run[b + SPEED + 10], run[b + SPEED + 11], run[b + SPEED + 12], run[b + SPEED + 13], run[b + SPEED + 14],

@@ -12,7 +12,7 @@ of the batch, so the lanes stay busy.
 The arithmetic is that of :func:`rubbersheet.engine.dop853.integrate`, in the
 same order, and its step control (``before_trial``, ``after_trial``,
 ``next_step``) is the same code: the results are identical, bit for bit, to
-the one-run-at-a-time integrator (tests/test_lanes.py). An accepted step in
+the one-run-at-a-time integrator (tests/engine/test_lanes.py). An accepted step in
 which an event function changes sign or a sample time falls is handed, for
 that lane alone, to the one-run code (``dop853._accept_step``: dense output,
 root finding, the event log and the samples); so are the start of a run

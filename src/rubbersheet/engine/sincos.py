@@ -12,7 +12,7 @@ then fdlibm's minimax polynomials ``__kernel_sin`` and ``__kernel_cos`` on
 |a| <= pi/4, and the quadrant n mod 4. Within 1 ulp of the C library's
 correctly rounded value on random arguments up to ``REDUCTION_LIMIT`` in
 magnitude, where the result exceeds 1e-3 (it differs by 1 ulp in about 3 % of
-them; tests/test_sincos.py); smaller results, near a multiple of pi/2, carry
+them; tests/engine/test_sincos.py); smaller results, near a multiple of pi/2, carry
 the reduction's absolute error, about |n| 1.5e-27 (below 1e-23 for
 |x| < 650). sin(-0) is +0. Beyond ``REDUCTION_LIMIT`` (rad) the C library is
 called.
