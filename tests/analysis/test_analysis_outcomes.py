@@ -9,24 +9,11 @@ import pytest
 from typer.testing import CliRunner
 
 from rubbersheet.cli import app
+from support.scenarios import one_car
 
 runner = CliRunner()
 
-ORBIT = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "car"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[run]
-duration = 1.0
-sample_rate = 10.0
-"""
+ORBIT = one_car(1.0, 10.0, name="car")
 
 # two minutes, six orbits: a centre fitted to a shorter stretch of this precessing
 # orbit (40 s: two and a half radial periods) is centimetres off and the

@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 
 from rubbersheet import __version__
 from rubbersheet.cli import app
+from support.scenarios import one_car
 
 runner = CliRunner()
 
@@ -119,21 +120,7 @@ def test_binary_file_given_as_csv_is_one_short_line(tmp_path):
 
 # -- numbers: every scenario value has a range -------------------------------------------
 
-SCENARIO = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "car"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[run]
-duration = 1.0
-sample_rate = 20.0
-"""
+SCENARIO = one_car(1.0, 20.0, name="car")
 
 
 @pytest.mark.parametrize("old, new, words", [

@@ -7,7 +7,7 @@ HEAVY = """
 preset = "paper-D13.9"
 
 [[vehicle]]
-name = "a"
+name = "{name}"
 preset = "paper-heavy"
 speed = 0.2
 r0 = 0.6
@@ -30,11 +30,11 @@ def _run(duration: float, sample_rate) -> str:
     return f"\n[run]\nduration = {duration!r}\n{rate}"
 
 
-def one_car(duration: float, sample_rate=None) -> str:
-    """The heavy car alone for ``duration`` s (``sample_rate`` Hz, default the scenario's)."""
-    return HEAVY + _run(duration, sample_rate)
+def one_car(duration: float, sample_rate=None, name: str = "a") -> str:
+    """The heavy car alone, named ``name``, for ``duration`` s (``sample_rate`` Hz, default the scenario's)."""
+    return HEAVY.format(name=name) + _run(duration, sample_rate)
 
 
 def two_cars(duration: float, sample_rate=None) -> str:
     """The heavy and the light car, coupled, for ``duration`` s."""
-    return HEAVY + LIGHT + _run(duration, sample_rate)
+    return HEAVY.format(name="a") + LIGHT + _run(duration, sample_rate)

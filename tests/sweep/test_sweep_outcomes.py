@@ -6,24 +6,11 @@ the whole time."""
 from typer.testing import CliRunner
 
 from rubbersheet.cli import app
+from support.scenarios import one_car
 
 runner = CliRunner()
 
-ORBIT = """
-[membrane]
-preset = "paper-D13.9"
-
-[[vehicle]]
-name = "car"
-preset = "paper-heavy"
-speed = 0.2
-r0 = 0.6
-heading0 = 90.0
-
-[run]
-duration = 1.0
-sample_rate = 10.0
-"""
+ORBIT = one_car(1.0, 10.0, name="car")
 
 
 def _sweep_files(tmp_path, axes):
