@@ -337,10 +337,9 @@ def from_document(doc: dict, source: str = "<scenario>", text: str = "") -> Scen
 def _run_options(run: dict) -> RunOptions:
     """The checked ``[run]`` table (with its defaults) as RunOptions: numbers
     as floats, integers as ints (their TOML types were checked)."""
-    def typed(name, value):
-        types = run_keys()[name].types
-        return value if value is None else float(value) if types is NUMBER else value
-    return RunOptions(**{name: typed(name, value) for name, value in run.items()})
+    keys = run_keys()
+    return RunOptions(**{name: float(value) if value is not None and keys[name].types is NUMBER else value
+                         for name, value in run.items()})
 
 
 def _swarm(table: dict, membrane: Membrane, listed, duration: float, sample_rate: float, coupled: bool,
