@@ -51,17 +51,8 @@ def called(monkeypatch):
     return seen
 
 
-# The grid's batches fail in numba's parallel wrapper ("scalar type Tuple(array(float64, 1d, C),
-# array(float64, 2d, C), ...) given for non scalar argument #13": the grid's data tuple in the
-# prange loop), a bug no test saw before; strict, so that the fix shows.
-GRID_BATCH_BUG = pytest.mark.xfail(raises=TypeError, strict=True, reason="the grid's batch entry points "
-                                   "fail in numba's parallel wrapper (the grid's data tuple)")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("integrator, kind", [("dopri5", "membrane"),
-                                              pytest.param("dopri5", "grid", marks=GRID_BATCH_BUG),
-                                              pytest.param("dop853", "grid", marks=GRID_BATCH_BUG)])
+@pytest.mark.parametrize("integrator, kind", [("dopri5", "membrane"), ("dopri5", "grid"), ("dop853", "grid")])
 def test_a_batch_gives_each_run_what_it_gives_alone(integrator, kind, annulus_field, grid, heavy, called):
     """``*_batch`` (independent runs) against the one-run entry point (a lone car)."""
     field, starts = (annulus_field, ORBITS + [INTO_THE_CAP]) if kind == "membrane" else (grid, ORBITS)

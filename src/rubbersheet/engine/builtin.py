@@ -11,10 +11,16 @@ law by its *kind*, the index in :data:`rubbersheet.physics.speed.BUILTIN_LAWS`,
 passed as ``shared[4]``.
 
 The integrators' functions that take ``rhs`` are ``inline="always"``, so the
-entry points below (one per integrator, field kind and system or batch, in
-``ENTRY_POINTS``; :func:`observe_samples`) contain the
-whole integrator with direct calls of the right-hand side, and numba caches them
-(``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
+one-run entry points below (one per integrator and field kind, in
+``ENTRY_POINTS``; :func:`observe_samples`) contain the whole integrator with
+direct calls of the right-hand side, compiled once (not inlined: a copy in
+every stage doubled the compile time; DOPRI5 on the membrane inlines its
+right-hand side, for speed), and numba caches
+them (``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
+The grid's batch entry points call their one-run entry point for each run in
+a ``prange`` (:func:`rubbersheet.engine.dopri.runs_loop`), so they compile
+none of the integrator again; DOP853 on the membrane runs in lanes
+(:mod:`.lanes`), DOPRI5 inlines the integrator into its ``prange``.
 
 ``shared = (field data, bounds, groups, n_groups, speed kind)``: the layout of
 engine.simulate with the kind appended. A new field kind is a type of field
@@ -25,6 +31,7 @@ built-in speed law is one entry in ``BUILTIN_LAWS``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -90,18 +97,26 @@ def coupled_membrane_rhs(t, y, shared, run, dydt):
     rates(membrane_slope, t, y, shared, run, dydt)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def membrane_rhs(t, y, shared, run, dydt):
-    """:func:`rates` on the membrane. Inlined into the integrators for a lone
-    vehicle, with the small kernel :func:`lone_membrane_slope` (the same
-    values as the pair sum; a call would cost the lone vehicle's right-hand
-    side about 25 ns of its 35, docs/performance.md); coupled vehicles call
-    :func:`coupled_membrane_rhs`, not inlined (inlining the pair sum too made
-    the first compilation of a batch entry point 3-6 times longer)."""
+    """:func:`rates` on the membrane, for a lone vehicle with the small kernel
+    :func:`lone_membrane_slope` (the same values as the pair sum); coupled
+    vehicles call :func:`coupled_membrane_rhs`. Compiled once and called by
+    the DOP853 entry points (inlined into every stage it made their first
+    compilation about twice as long, docs/performance.md); it allocates
+    nothing, hence ``_nrt=False`` as there."""
     if y.shape[0] == 3:
         rates(lone_membrane_slope, t, y, shared, run, dydt)
     else:
         coupled_membrane_rhs(t, y, shared, run, dydt)
+
+
+inlined_membrane_rhs = nb.njit(error_model="numpy", inline="always")(membrane_rhs.py_func)
+""":func:`membrane_rhs` inlined into the DOPRI5 entry points: called there,
+it made a batch of DOPRI5 runs 1.3 times slower (docs/performance.md),
+whereas DOP853's batches of lone vehicles run in lanes (:mod:`.lanes`)."""
+
+
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -183,7 +198,7 @@ def observe_samples(times, states, shared, run, out):
 def dopri_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                    first_step):
     """:func:`rubbersheet.engine.dopri.integrate` of :func:`membrane_rhs` and the system's events."""
-    return dopri.integrate(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dopri.integrate(inlined_membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
                            atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -214,17 +229,47 @@ def dop853_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def dopri_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
                          event_tol, first_step):
-    """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`membrane_rhs`."""
-    return dopri.batch_loop(dopri.integrate, membrane_rhs, system_events, y0s, t0, t_end, shared, runs,
+    """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`membrane_rhs`,
+    the integrator inlined in the ``prange`` (compiled so, it runs 1.7 times
+    faster a step than :func:`dopri_membrane` called there, docs/performance.md)."""
+    return dopri.batch_loop(dopri.integrate, inlined_membrane_rhs, system_events, y0s, t0, t_end, shared, runs,
                             sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _flat_grid(shared):
+    """A grid's ``shared`` as a flat tuple (the grid's five arrays first), for a batch's prange."""
+    (meta, z, zx, zy, zxy), bounds, groups, n_groups, kind = shared
+    return meta, z, zx, zy, zxy, bounds, groups, n_groups, kind
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _nested_grid(flat):
+    """The inverse of :func:`_flat_grid`."""
+    return (flat[0], flat[1], flat[2], flat[3], flat[4]), flat[5], flat[6], flat[7], flat[8]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _dopri_grid_flat(y0, t0, t_end, flat, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                     first_step):
+    return dopri_grid(y0, t0, t_end, _nested_grid(flat), run, sample_times, rtol, atol, terminal, max_steps,
+                      event_tol, first_step)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _dop853_grid_flat(y0, t0, t_end, flat, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                      first_step):
+    return dop853_grid(y0, t0, t_end, _nested_grid(flat), run, sample_times, rtol, atol, terminal, max_steps,
+                       event_tol, first_step)
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def dopri_grid_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
                      event_tol, first_step):
-    """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`grid_rhs`."""
-    return dopri.batch_loop(dopri.integrate, grid_rhs, system_events, y0s, t0, t_end, shared, runs,
-                            sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
+    """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`grid_rhs`:
+    :func:`dopri_grid` for each run, in parallel."""
+    return dopri.runs_loop(_dopri_grid_flat, y0s, t0, t_end, _flat_grid(shared), runs, sample_times, rtol, atol,
+                           terminal, max_steps, event_tol, first_step)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -259,9 +304,10 @@ def dop853_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def dop853_grid_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
                       event_tol, first_step):
-    """:func:`rubbersheet.engine.dop853.integrate_batch` of :func:`grid_rhs`."""
-    return dopri.batch_loop(dop853.integrate, grid_rhs, system_events, y0s, t0, t_end, shared, runs,
-                            sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
+    """:func:`rubbersheet.engine.dop853.integrate_batch` of :func:`grid_rhs`:
+    :func:`dop853_grid` for each run, in parallel."""
+    return dopri.runs_loop(_dop853_grid_flat, y0s, t0, t_end, _flat_grid(shared), runs, sample_times, rtol, atol,
+                           terminal, max_steps, event_tol, first_step)
 
 
 # (integrator, field slope kernel) -> (system, batch)
@@ -286,13 +332,26 @@ def _cache_index(dispatcher) -> Path | None:
         return None
 
 
+_ANNOUNCE = [True]
+
+
+@contextlib.contextmanager
+def quiet():
+    """Within: :func:`call` says nothing (``rubbersheet compile`` shows its own progress)."""
+    _ANNOUNCE.append(False)
+    try:
+        yield
+    finally:
+        _ANNOUNCE.pop()
+
+
 def call(dispatcher, *args):
     """``dispatcher(*args)``, saying on stderr when it compiles, and how long it took.
 
     A compiled entry point found in numba's cache loads in milliseconds; one
     not there compiles (tens of seconds) and is stored for later processes.
     """
-    if dispatcher.signatures:
+    if dispatcher.signatures or not _ANNOUNCE[-1]:
         return dispatcher(*args)
     index = _cache_index(dispatcher)
     if index is None or not index.exists():

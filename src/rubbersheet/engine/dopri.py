@@ -603,6 +603,17 @@ def _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st):
             s[4], s[5])
 
 
+@nb.njit(error_model="numpy", inline="always")
+def _store_run(i, r, samples, scal_i, t_final, y_final, ix, dr, tm, st):
+    """Run i's results r (the tuple of integrate) into the batch's arrays and
+    its slot of the event-log lists (each prange iteration writes its own)."""
+    _store(i, r, samples, scal_i, t_final, y_final)
+    ix[i] = r[5]
+    dr[i] = r[6]
+    tm[i] = r[7]
+    st[i] = r[8]
+
+
 @nb.njit(error_model="numpy", inline=_INLINE)
 def batch_loop(integrate, rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
                max_steps, event_tol, first_step):
@@ -613,11 +624,24 @@ def batch_loop(integrate, rhs, events, y0s, t0, t_end, shared, runs, sample_time
     for i in nb.prange(M):
         r = integrate(rhs, events, y0s[i], t0, t_end, shared, runs[i], sample_times, rtol, atol,
                       terminal, max_steps, event_tol, first_step)
-        _store(np.int64(i), r, samples, scal_i, t_final, y_final)
-        ix[i] = r[5]  # each iteration writes its own list slot only
-        dr[i] = r[6]
-        tm[i] = r[7]
-        st[i] = r[8]
+        _store_run(np.int64(i), r, samples, scal_i, t_final, y_final, ix, dr, tm, st)
+    return _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
+
+
+@nb.njit(error_model="numpy", inline="always")
+def runs_loop(one_run, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+              first_step):
+    """:func:`batch_loop` for a compiled one-run entry point ``one_run(y0, t0,
+    t_end, shared, run, sample_times, rtol, atol, terminal, max_steps,
+    event_tol, first_step)`` (engine.builtin): the batch calls its code, so
+    it compiles nothing of the integrator again. ``shared`` must be a flat
+    tuple (numba's parallel wrapper takes no tuple of tuples)."""
+    M, n = y0s.shape
+    samples, scal_i, t_final, y_final, ix, dr, tm, st = _batch_out(M, sample_times.size, n)
+    for i in nb.prange(M):
+        r = one_run(y0s[i], t0, t_end, shared, runs[i], sample_times, rtol, atol, terminal, max_steps,
+                    event_tol, first_step)
+        _store_run(np.int64(i), r, samples, scal_i, t_final, y_final, ix, dr, tm, st)
     return _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
 
 
