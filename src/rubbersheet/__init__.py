@@ -32,6 +32,7 @@ _LAZY = {
     "RunSpec": ("rubbersheet.engine.spec", "RunSpec"),
     "sweep": ("rubbersheet.sweep", None),  # the subpackage, callable as rubbersheet.api.sweep
     "presets": ("rubbersheet.io.presets", None),
+    "compile_engines": ("rubbersheet.api.precompile", "compile_engines"),
 }
 
 __all__ = [*_LAZY, "__version__"]

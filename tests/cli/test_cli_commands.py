@@ -112,6 +112,7 @@ def cases(inputs, out):
     """Each command's arguments (without --json), writing under ``out``."""
     return {
         "cite": ["cite"],
+        "compile": ["compile", "dop853_membrane"],  # compiled by the other tests in any case
         "membrane": ["membrane", "--vehicle", "0.6,0,0.165,0.05", "-o", str(out)],  # --3d: test_cli_json
         "simulate": ["simulate", str(inputs / "orbit.toml"), "--csv", "--motive", "-o", str(out)],
         "demo": ["demo", "-o", str(out)],
@@ -205,7 +206,7 @@ def test_json_lists_every_file_written(name, inputs, tmp_path, monkeypatch):
         assert summary["figure"].endswith(".png") and summary["output"].endswith(".nc")
     else:  # every figure it wrote had its axes checked
         assert {Path(f).name for f in files if f.endswith(".png")} <= set(figures)
-    if name != "cite":
+    if name not in ("cite", "compile"):  # these write no file (compile: numba's cache only)
         assert files, f"{name} wrote nothing"
 
 
@@ -221,7 +222,8 @@ def test_a_list_is_json_too(args, key):
 
 # -- Ctrl-C ---------------------------------------------------------------------------
 
-OWN_LINES = {"sweep": "interrupted: finished chunks are in", "reproduce": "building 1 sections"}
+OWN_LINES = {"sweep": "interrupted: finished chunks are in", "reproduce": "building 1 sections",
+             "compile": "rubbersheet: compiling dop853_membrane (1 of 1)"}
 
 
 def interrupt_at_the_first_rename(monkeypatch, under: Path):
@@ -250,6 +252,7 @@ def interrupt_in(monkeypatch, module, name):
 @pytest.mark.parametrize("name", CHEAP + sorted(COVERED_ELSEWHERE))
 def test_ctrl_c_is_one_line_exit_130_and_no_half_written_file(name, inputs, tmp_path, monkeypatch):
     import rubbersheet.analysis.fit
+    import rubbersheet.api.precompile
     import rubbersheet.cli.info
     import rubbersheet.experiments.schwarzschild
 
@@ -261,6 +264,8 @@ def test_ctrl_c_is_one_line_exit_130_and_no_half_written_file(name, inputs, tmp_
         interrupt_in(monkeypatch, rubbersheet.cli.info.typer, "echo")
     elif name == "fit":  # interrupted in the fit (its first file comes after it)
         interrupt_in(monkeypatch, rubbersheet.analysis.fit, "fit_vehicle")
+    elif name == "compile":  # writes no file: interrupted in its first run
+        interrupt_in(monkeypatch, rubbersheet.api.precompile, "_vehicle_run")
     elif name == "design":  # interrupted in its simulations
         interrupt_in(monkeypatch, rubbersheet.experiments.schwarzschild, "programme")
     else:
@@ -269,13 +274,13 @@ def test_ctrl_c_is_one_line_exit_130_and_no_half_written_file(name, inputs, tmp_
     assert result.exit_code == 130, result.output
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert "Traceback" not in result.output
-    if name in OWN_LINES and name != "reproduce":
+    if name == "sweep":  # its own line alone; the others' lines come before the shared one
         assert len(lines) == 1 and lines[0].startswith(OWN_LINES[name]), lines
     else:
         assert lines[-1] == INTERRUPTED and lines[:-1] == ([lines[0]] if name in OWN_LINES else []), lines
         if name in OWN_LINES:
             assert lines[0].startswith(OWN_LINES[name])
-    assert name in ("cite", "fit", "design") or len(stopped) == 1, "the interrupt was not reached"
+    assert name in ("cite", "compile", "fit", "design") or len(stopped) == 1, "the interrupt was not reached"
     left = written(out) | {str(p) for p in tmp_path.iterdir() if p.name != "out"}
     assert not any(Path(p).name.startswith(".") for p in left), f"a temporary file is left: {left}"
     assert not any(Path(p) in stopped for p in map(Path, left))

@@ -71,16 +71,19 @@ def reports_bad_input(command):
 
 @contextlib.contextmanager
 def run_progress(description: str):
-    """A progress bar on stderr; yields ``advance(fraction)``. Only on a
-    terminal: elsewhere (a log, a pipe) a bar that erases itself leaves a
-    blank line and nothing else."""
+    """A progress bar on stderr; yields ``advance(fraction, description=None)``
+    (a new description replaces the first). Only on a terminal: elsewhere (a
+    log, a pipe) a bar that erases itself leaves a blank line and nothing else."""
     from rich.progress import (BarColumn, Progress, SpinnerColumn, TaskProgressColumn, TextColumn,
                                TimeElapsedColumn)
 
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
                   TimeElapsedColumn(), console=err, transient=True, disable=not err.is_terminal) as bar:
         task = bar.add_task(description, total=1.0)
-        yield lambda fraction: bar.update(task, completed=fraction)
+
+        def advance(fraction, description=None):
+            bar.update(task, completed=fraction, **({} if description is None else {"description": description}))
+        yield advance
 
 
 # -- what a command prints ---------------------------------------------------------
