@@ -117,8 +117,6 @@ it made a batch of DOPRI5 runs 1.3 times slower (docs/performance.md),
 whereas DOP853's batches of lone vehicles run in lanes (:mod:`.lanes`)."""
 
 
-
-
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def membrane_lane_rhs(t, y, shared, params, columns, dydt, scratch):
     """:func:`membrane_rhs` of lone vehicles, one per lane (engine.lanes): the
