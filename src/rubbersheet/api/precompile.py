@@ -22,8 +22,8 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class Target:
-    """One group of entry points (``names``, numba dispatchers found by
-    ``dispatchers()``) and the small run (``warm_up()``) that reaches them."""
+    """A group of entry points called ``name``: its numba dispatchers
+    (``dispatchers()``) and the small run (``warm_up()``) that reaches them."""
 
     name: str
     dispatchers: Callable[[], Sequence]
