@@ -21,6 +21,8 @@ import warnings
 _LAZY = {
     "Membrane": ("rubbersheet.physics.membrane", "Membrane"),
     "Vehicle": ("rubbersheet.physics.vehicle", "Vehicle"),
+    "Chassis": ("rubbersheet.physics.chassis", "Chassis"),
+    "body_pose": ("rubbersheet.physics.chassis", "body_pose"),
     "Run": ("rubbersheet.api", "Run"),
     "TrackAnalysis": ("rubbersheet.api", "TrackAnalysis"),
     "analyze": ("rubbersheet.api", "analyze"),

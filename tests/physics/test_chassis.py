@@ -159,3 +159,30 @@ def test_the_contact_patch_is_where_the_sheet_leaves_the_wheel():
     # the sheet's slope F / (2 pi T a) equals the wheel's a / R_w there
     assert load / (2 * math.pi * tension * a) == pytest.approx(a / wheel)
     assert ch.contact_radius(100.0, wheel, tension) == wheel   # at most the wheel itself
+
+
+def test_poses_along_a_path_are_the_poses_with_nan_where_the_car_tips():
+    import rubbersheet as rs
+
+    assert rs.Chassis is ch.Chassis and rs.body_pose is ch.body_pose
+    membrane = Membrane.preset("paper-D13.9")
+    chassis = ch.paper_chassis("paper-heavy", membrane)
+    x, y, heading = np.array([0.6, 0.8, 0.5]), np.array([0.0, 0.0, 0.2]), np.array([math.pi / 2, 0.0, 2.0])
+    other = (np.array([0.3, 0.3, 0.3]), np.array([-0.4, -0.4, -0.4]), 0.165, 0.05)
+    tilt, pitch, roll = ch.poses_along(membrane, HEAVY, chassis, x, y, heading, [other])
+    for k in (0, 2):
+        pose = ch.body_pose(membrane, HEAVY, chassis, (x[k], y[k]), heading[k], [((0.3, -0.4), 0.165, 0.05)])
+        assert (tilt[k], pitch[k], roll[k]) == (pose.tilt, pose.pitch, pose.roll)
+    assert np.isnan([tilt[1], pitch[1], roll[1]]).all()   # straight uphill at 0.8 m: the caster lifts
+
+
+def test_the_rigid_readout_model_reads_the_bodys_tilt():
+    from rubbersheet import validation
+
+    row, = validation.validate(validation.model("rigid-readout"), ["typical-tilt"])["claims"]
+    default, = validation.validate(validation.model("default"), ["typical-tilt"])["claims"]
+    membrane = Membrane.preset("paper-D13.9")
+    r_c = float(default["model_text"].split("r_c = ")[1].split(" m")[0])
+    pose = ch.body_pose(membrane, HEAVY, ch.paper_chassis("paper-heavy", membrane), (r_c, 0.0), math.pi / 2)
+    assert row["model"] == pytest.approx(math.degrees(pose.tilt), abs=0.2)
+    assert row["model"] > default["model"] + 5   # the level pitch, about 10 deg, comes on top

@@ -223,3 +223,22 @@ def body_pose(membrane: Membrane, vehicle: Vehicle, chassis: Chassis, position, 
                     pitch=math.atan(gradient @ [c, s]), roll=math.atan(gradient @ [-s, c]),
                     loads=loads, heights=system["z0"] + system["response"] @ loads,
                     contacts=system["contacts"], tipping_gains=gains)
+
+
+def poses_along(membrane: Membrane, vehicle: Vehicle, chassis: Chassis, x, y, heading, others=()):
+    """The body's ``(tilt, pitch, roll)`` (rad, arrays) at each sample of a
+    path: ``x``, ``y`` (m), ``heading`` (rad) arrays of one shape, and
+    ``others`` a sequence of ``(x, y, mass, radius)`` of other vehicles
+    (arrays of the same shape for the positions; kg, m). Samples where the
+    car would tip over, or where a contact leaves the sheet, are NaN."""
+    x, y, heading = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, heading)))
+    out = np.full((3, *x.shape), np.nan)
+    others = [(np.broadcast_to(ox, x.shape), np.broadcast_to(oy, x.shape), m, r) for ox, oy, m, r in others]
+    for k in np.ndindex(x.shape):
+        near = [((ox[k], oy[k]), m, r) for ox, oy, m, r in others]
+        try:
+            pose = body_pose(membrane, vehicle, chassis, (x[k], y[k]), heading[k], near)
+        except ValueError:
+            continue
+        out[:, *k] = pose.tilt, pose.pitch, pose.roll
+    return out[0], out[1], out[2]

@@ -14,6 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..physics import chassis
 from .models import Model
 
 MEASURES: dict[str, Callable] = {}
@@ -233,7 +234,14 @@ def tilt_on_circular_orbit(ctx, sheet, car, speed):
     if orbit is None:
         return Value(None, "no circular orbit")
     vehicle = ctx.model.car(car)
-    _, grad = ctx.model.sheet(sheet).lone_vehicle_heights([[orbit.radius, 0.0]], vehicle.mass, vehicle.radius)
+    membrane = ctx.model.sheet(sheet)
+    if ctx.model.chassis:
+        pose = chassis.body_pose(membrane, vehicle, chassis.paper_chassis(car, membrane), (orbit.radius, 0.0),
+                                 math.pi / 2)
+        tilt = math.degrees(pose.tilt)
+        return Value(tilt, f"{tilt:.1f} deg (body: pitch {math.degrees(pose.pitch):.1f}, roll "
+                     f"{math.degrees(pose.roll):.1f} deg) at r_c = {orbit.radius:.3f} m")
+    _, grad = membrane.lone_vehicle_heights([[orbit.radius, 0.0]], vehicle.mass, vehicle.radius)
     tilt = math.degrees(math.atan(math.hypot(*grad[0])))
     return Value(tilt, f"{tilt:.1f} deg at r_c = {orbit.radius:.3f} m")
 

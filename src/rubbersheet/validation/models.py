@@ -35,6 +35,12 @@ class Model:
         Overrides ``"CAR.FIELD"`` (a vehicle preset and one of its fields, SI
         units), e.g. ``("paper-light.com_offset", 0.005)``.
     description : str
+    chassis : bool
+        Read the car's tilt from its rigid body on three contacts
+        (physics.chassis, :func:`~rubbersheet.physics.chassis.paper_chassis`)
+        instead of from the sheet under its centre, in the measures that read
+        a tilt. The paths are the slope model's: the body's pose does not turn
+        the car.
     """
 
     name: str
@@ -42,6 +48,7 @@ class Model:
     parameters: tuple = ()
     description: str = ""
     green: str = "exact"
+    chassis: bool = False
 
     def __post_init__(self):
         if self.slope not in SLOPE_MODELS:
@@ -100,6 +107,11 @@ MODELS = {
                                           sorted(PAPER_COMPLIANCE.items())),
                    description="the default with the cars' motors slowing under load, v = v0 - kappa s, "
                    "kappa = (dv/dF) m g from the gearmotors' torque-speed lines (docs/dynamics.md)"),
+    "rigid-readout": Model("rigid-readout", "tilt", chassis=True,
+                           description="the default's paths, with the tilt read from the rigid car on three "
+                           "contacts (its body's plane through the wheels' and the caster's heights, the "
+                           "centre of mass leaning on the soft sheet; docs/dynamics.md); the body's pose "
+                           "does not turn the car"),
 }
 
 
