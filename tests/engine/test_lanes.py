@@ -11,7 +11,7 @@ from rubbersheet import Membrane
 from rubbersheet.engine import builtin
 from rubbersheet.engine.fields import MembraneField
 from rubbersheet.engine.lanes import LANES, n_chunks
-from rubbersheet.engine.layout import MOTOR
+from rubbersheet.engine.layout import MOTOR, SENSOR
 from rubbersheet.engine.simulate import STOP_REASONS, initial_state, pack_vehicles, terminal_flags
 from rubbersheet.physics import speed
 from rubbersheet.physics.vehicle import Vehicle
@@ -84,6 +84,23 @@ def test_a_motor_that_slows_under_load():
     _, batch = _compare(y0s, shared, table, terminal, 20.0, np.linspace(0.0, 20.0, 41))
     plain = table.copy()
     plain[:, MOTOR] = 0.0
+    _, without = _compare(y0s, shared, plain, terminal, 20.0, np.linspace(0.0, 20.0, 41))
+    assert not np.array_equal(batch[4], without[4])
+
+
+def test_a_car_that_senses_its_rigid_body():
+    """The chassis's sensed tilt (the table's SENSOR columns, engine.dynamics.sensed_tilt)
+    reaches every lane of a tilt controller on the capped sheet: lanes and one
+    run agree bit for bit, and the end states differ from the sheet's own tilt."""
+    from rubbersheet.physics.chassis import paper_chassis
+
+    car = Vehicle.preset("paper-heavy", chassis=paper_chassis("paper-heavy", Membrane.preset("paper-D9.6")))
+    law = speed.tilt_controller(0.2, 2.0, 0.2, max_speed=0.3)
+    y0s, shared, table, terminal = _inputs("paper-D9.6", LANES + 3, law, seed=5, vehicle=car)
+    assert np.all(table[:, SENSOR] == 1.0)
+    _, batch = _compare(y0s, shared, table, terminal, 20.0, np.linspace(0.0, 20.0, 41))
+    plain = table.copy()
+    plain[:, SENSOR] = 0.0
     _, without = _compare(y0s, shared, plain, terminal, 20.0, np.linspace(0.0, 20.0, 41))
     assert not np.array_equal(batch[4], without[4])
 

@@ -38,7 +38,7 @@ RUN_VALUES = dict(duration=3.0, sample_rate=7.0, rtol=1e-7, atol=1e-11, coupled=
                   contact="cohere", coupling="direct", integrator="dop853", seed=5, trials=3, noise_step=2e-3,
                   max_steps=123456)
 VEHICLE_VALUES = dict(mass=0.2, radius=0.04, com_offset=0.012, lateral_offset=0.001, C=0.05, epsilon=0.01,
-                      drive_compliance=0.05, speed=0.15, r0=0.5, phi0=30.0, heading0=70.0)
+                      drive_compliance=0.05, chassis="paper", speed=0.15, r0=0.5, phi0=30.0, heading0=70.0)
 CONTROLLER_VALUES = dict(kind="constant", gain=4.0, gamma0=12.0, v0=0.18, max_speed=0.3, min_speed=0.01)
 CONTROLLER_BASE = dict(gain=2.0, gamma0=10.0)
 # keys that a noise-free run does not use (the noisy scheme's; a correlation time without a jitter)

@@ -110,7 +110,7 @@ def test_tipping_gains_and_static_pitch_follow_the_closed_forms():
     tension = 8.7
     membrane = _weightless_sheet(tension)
     chassis = ch.Chassis(track=0.06, wheelbase=0.055, com_height=0.02, wheel_contact=0.015,
-                         caster_contact=0.005)
+                         caster_contact=0.005, tension=ch.membrane_tension(membrane))
     pose = ch.body_pose(membrane, HEAVY, chassis, (0.0, 0.0), 0.3)
     weight = HEAVY.mass * GRAVITY
     lw, lf, h = chassis.track, chassis.wheelbase, chassis.com_height
@@ -124,6 +124,8 @@ def test_tipping_gains_and_static_pitch_follow_the_closed_forms():
     level_pitch = (caster * math.log(ac / diagonal) + wheel * math.log(diagonal**2 / (aw * lw))) / (
         2 * math.pi * tension * lf)
     assert math.tan(pose.pitch) == pytest.approx(level_pitch / (1 - pitch_gain), rel=1e-2)
+    # the engine's sensed tilt takes the same closed forms
+    np.testing.assert_allclose(chassis.sensor_gains(HEAVY), [roll_gain, pitch_gain, level_pitch], rtol=1e-9)
     assert abs(pose.roll) < 1e-12                  # the car is symmetric about its centre line
     assert pose.pitch > 0                          # the lightly loaded caster rides high: nose up
 
@@ -141,16 +143,29 @@ def test_the_body_rolls_more_than_the_sheet_by_the_roll_gain():
 
 def test_a_car_that_cannot_stand_is_refused():
     membrane = Membrane.preset("paper-D13.9")
-    tall = ch.Chassis(track=0.06, wheelbase=0.055, com_height=0.06, wheel_contact=0.015, caster_contact=0.005)
+    tension = ch.membrane_tension(membrane)
+    tall = ch.Chassis(track=0.06, wheelbase=0.055, com_height=0.06, wheel_contact=0.015, caster_contact=0.005,
+                      tension=tension)
     with pytest.raises(ValueError, match=r"com_height = 0\.06 .*tips over"):
         ch.body_pose(membrane, HEAVY, tall, (0.6, 0.0), 0.0)
+    with pytest.raises(ValueError, match=r"com_height = 0\.06 .*tips over"):
+        Vehicle.preset("paper-heavy", chassis=tall)
+    with pytest.raises(ValueError, match="chassis"):
+        Vehicle.preset("paper-heavy", chassis="paper")
+    with pytest.raises(ValueError, match=r"chassis.tension = .* derive the chassis"):
+        ch.body_pose(Membrane.preset("paper-D13.9", lam=3.0), HEAVY, ch.paper_chassis("paper-heavy", membrane),
+                     (0.6, 0.0), 0.0)
     chassis = ch.paper_chassis("paper-heavy", membrane)
     with pytest.raises(ValueError, match=r"position = .*a contact would pull"):
         ch.body_pose(membrane, HEAVY, chassis, (0.8, 0.0), 0.0)   # straight uphill: the caster lifts
     with pytest.raises(ValueError, match="wheel_contact"):
-        ch.Chassis(track=0.02, wheelbase=0.05, com_height=0.02, wheel_contact=0.015, caster_contact=0.005)
+        ch.Chassis(track=0.02, wheelbase=0.05, com_height=0.02, wheel_contact=0.015, caster_contact=0.005,
+                   tension=tension)
     with pytest.raises(ValueError, match="com_height"):
-        ch.Chassis(track=0.06, wheelbase=0.05, com_height=-0.01, wheel_contact=0.015, caster_contact=0.005)
+        ch.Chassis(track=0.06, wheelbase=0.05, com_height=-0.01, wheel_contact=0.015, caster_contact=0.005,
+                   tension=tension)
+    with pytest.raises(ValueError, match="com_offset"):
+        ch.paper_chassis("paper-heavy", membrane).sensor_gains(Vehicle.preset("paper-heavy", com_offset=0.0))
 
 
 def test_the_contact_patch_is_where_the_sheet_leaves_the_wheel():
@@ -176,10 +191,13 @@ def test_poses_along_a_path_are_the_poses_with_nan_where_the_car_tips():
     assert np.isnan([tilt[1], pitch[1], roll[1]]).all()   # straight uphill at 0.8 m: the caster lifts
 
 
-def test_the_rigid_readout_model_reads_the_bodys_tilt():
+def test_the_rigid_imu_model_reads_the_bodys_tilt():
     from rubbersheet import validation
 
-    row, = validation.validate(validation.model("rigid-readout"), ["typical-tilt"])["claims"]
+    imu = validation.model("rigid-imu")
+    assert 'chassis = "paper"' in imu.scenario_text('[membrane]\npreset = "paper-flat"\n\n[[vehicle]]\n'
+                                                   'preset = "paper-heavy"\n')
+    row, = validation.validate(imu, ["typical-tilt"])["claims"]
     default, = validation.validate(validation.model("default"), ["typical-tilt"])["claims"]
     membrane = Membrane.preset("paper-D13.9")
     r_c = float(default["model_text"].split("r_c = ")[1].split(" m")[0])

@@ -146,6 +146,11 @@ def _caveats(setup) -> list:
                      "its position, and the spacetime (S7: a speed that depends on the position only) uses "
                      f"the level-ground speed {setup.speed.nominal_speed:g} m/s; exact on circular orbits, "
                      "approximate on the others (docs/spacetime.md)")
+    kind = speed_laws.builtin_kind(setup.speed.kernel)  # -1: a user's law, which may read the tilt
+    if setup.vehicle.chassis is not None and (kind < 0 or speed_laws.READS_TILT[kind]):
+        notes.append("its speed law reads its rigid body's tilt (chassis), which depends on its heading, not "
+                     "only on its position: the spacetime (S7) uses its nominal speed (docs/dynamics.md, "
+                     "\"A rigid car on three contacts\")")
     return notes
 
 

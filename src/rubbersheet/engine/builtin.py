@@ -46,7 +46,7 @@ from ..physics import greens
 from ..physics.speed import BUILT_IN, READS_TILT, builtin_speed, constant_speed
 from . import dop853, dopri, lanes
 from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, rates_at_speed,
-                       system_events)
+                       sensed_tilt, system_events)
 from .fields import grid_height, grid_slope, lone_membrane_slope, membrane_height, membrane_slope
 from .layout import BIAS, MASS, MOTOR, NP, RADIUS, TURNING
 from .sincos import REDUCTION_LIMIT, reduced_sincos
@@ -84,7 +84,7 @@ def rates(slope, t, y, shared, run, dydt):
     reads_tilt = READS_TILT[kind]
     for i in range(y.shape[0] // 3):
         zx, zy = slope(t, i, y, run, data)
-        tilt = math.atan(math.hypot(zx, zy)) if reads_tilt else 0.0
+        tilt = sensed_tilt(zx, zy, y[3 * i + 2], run, NP * i) if reads_tilt else 0.0
         v = builtin_speed(kind, t, tilt, _speed_params(run, NP * i))
         rates_at_speed(i, v, zx, zy, y, run, dydt)
 
@@ -142,7 +142,7 @@ def membrane_lane_rhs(t, y, shared, params, columns, dydt, scratch):
     else:
         reads_tilt = READS_TILT[kind]
         for l in range(nl):
-            tilt = math.atan(math.hypot(scratch[0, l], scratch[1, l])) if reads_tilt else 0.0
+            tilt = sensed_tilt(scratch[0, l], scratch[1, l], y[2, l], params, NP * l) if reads_tilt else 0.0
             scratch[2, l] = builtin_speed(kind, t[l], tilt, _speed_params(params, NP * l))
     for l in range(nl):
         s, c = reduced_sincos(y[2, l])
@@ -173,7 +173,7 @@ def observe(t, y, shared, run, out):
     data, kind = shared[0], shared[SPEED_KIND]
     for i in range(y.shape[0] // 3):
         z, zx, zy = field_height(t, i, y, run, data)
-        tilt = math.atan(math.hypot(zx, zy))
+        tilt = sensed_tilt(zx, zy, y[3 * i + 2], run, NP * i)
         out[i, 0] = z
         out[i, 1] = driven_speed(builtin_speed(kind, t, tilt, _speed_params(run, NP * i)), zx, zy, y[3 * i + 2],
                                  run[NP * i + MOTOR])

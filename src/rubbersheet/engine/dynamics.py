@@ -31,7 +31,8 @@ import numpy as np
 from ..physics.speed import loaded_speed
 from ..physics.vehicle import GRAVITY
 from .contact import min_gap, rigid_groups
-from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MOTOR, NP, RADIUS, SPEED, TURNING
+from .layout import (APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, LEVEL_PITCH, MOTOR, NP, PITCH_AMP, RADIUS,
+                     ROLL_AMP, SENSOR, SPEED, TURNING)
 from .sincos import REDUCTION_LIMIT, reduced_sincos, sincos
 
 
@@ -55,11 +56,27 @@ def _speed_params(run, b):
 
 
 @nb.njit(inline="always")
+def sensed_tilt(zx, zy, heading, run, b):
+    """The tilt (rad) the car at ``run[b:]`` senses and reports on the slope
+    (zx, zy) heading ``heading`` (rad): the sheet's, ``atan |grad z|``,
+    without a chassis; with one (``run[b + SENSOR]`` 1), its rigid body's,
+    the slope along the heading plus the level pitch and the slope across
+    it, each amplified by its tipping gain (physics.chassis,
+    ``Chassis.sensor_gains``; docs/dynamics.md)."""
+    if run[b + SENSOR] == 0.0:
+        return math.atan(math.hypot(zx, zy))
+    s, c = sincos(heading)
+    pitch = (zx * c + zy * s + run[b + LEVEL_PITCH]) * run[b + PITCH_AMP]
+    roll = (zy * c - zx * s) * run[b + ROLL_AMP]
+    return math.atan(math.hypot(pitch, roll))
+
+
+@nb.njit(inline="always")
 def vehicle_rates(t, i, zx, zy, y, run, dydt, speed_kernel):
     """dx/dt, dy/dt, dpsi/dt of vehicle i given grad z_i = (zx, zy): the
     equations of the module docstring (eomGen1/2 with the S1 imbalance)."""
     b = NP * i
-    v = speed_kernel(t, math.atan(math.hypot(zx, zy)), _speed_params(run, b))
+    v = speed_kernel(t, sensed_tilt(zx, zy, y[3 * i + 2], run, b), _speed_params(run, b))
     rates_at_speed(i, v, zx, zy, y, run, dydt)
 
 
@@ -117,8 +134,8 @@ def make_observer(height_kernel, speed_kernel):
         data = shared[0]
         for i in range(y.shape[0] // 3):
             z, zx, zy = height_kernel(t, i, y, run, data)
-            tilt = math.atan(math.hypot(zx, zy))
             b = NP * i
+            tilt = sensed_tilt(zx, zy, y[3 * i + 2], run, b)
             v = speed_kernel(t, tilt, _speed_params(run, b))
             out[i, 0] = z
             out[i, 1] = driven_speed(v, zx, zy, y[3 * i + 2], run[b + MOTOR])
@@ -184,8 +201,8 @@ def make_group_observer(heights_kernel, speed_kernel):
         grad = np.empty((n, 2))
         heights_kernel(t, y, run, shared[0], z, grad)
         for i in range(n):
-            tilt = math.atan(math.hypot(grad[i, 0], grad[i, 1]))
             b = NP * i
+            tilt = sensed_tilt(grad[i, 0], grad[i, 1], y[3 * i + 2], run, b)
             v = speed_kernel(t, tilt, _speed_params(run, b))
             out[i, 0] = z[i]
             out[i, 1] = driven_speed(v, grad[i, 0], grad[i, 1], y[3 * i + 2], run[b + MOTOR])

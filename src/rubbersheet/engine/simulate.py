@@ -22,7 +22,8 @@ from . import coupling as coupling_mod
 from . import dop853, dopri, swarm
 from .dynamics import (make_group_observer, make_group_rhs, make_observer, make_rhs, per_vehicle_heights,
                        per_vehicle_slopes, system_events)
-from .layout import APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, MASS, MOTOR, NP, RADIUS, SPEED, TURNING
+from .layout import (APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, LEVEL_PITCH, MASS, MOTOR, NP, RADIUS, SENSOR,
+                     SPEED, TURNING)
 
 INTEGRATORS = {"dopri5": dopri, "dop853": dop853}
 AUTO_DOP853_RTOL = 1e-7  # integrator="auto": DOP853 at rtol <= this, DOPRI5 above (docs/performance.md)
@@ -210,6 +211,7 @@ def pack_vehicles(vehicles: Sequence[Vehicle], params: Sequence[tuple]) -> np.nd
             row[TURNING], row[BIAS] = vehicle.turning, vehicle.bias
             row[SPEED:MOTOR] = p if len(p) == SPEED_PARAMS else pack_speed(p)
             row[MOTOR] = vehicle.motor_droop
+            row[SENSOR:LEVEL_PITCH + 1] = vehicle.sensor
             rows[key] = len(rows), row
         which.append(rows[key][0])
     if not rows:

@@ -19,6 +19,7 @@ import numpy as np
 from ..engine.noise import Noise
 from ..engine.spec import NUMBER, OneOf, RunOptions, RunSpec, VehicleSetup, run_defaults, run_keys, within
 from ..physics import speed as speed_laws
+from ..physics.chassis import paper_chassis
 from ..physics.membrane import PRESETS as MEMBRANE_PRESETS, SLOPE_MODEL_DOCS, SLOPE_MODELS, Membrane
 from ..physics.vehicle import VEHICLE_PRESETS, Vehicle
 from . import speedtable
@@ -79,6 +80,8 @@ MEMBRANE_KEYS = {
     "green": (str, OneOf(("exact", "disc")), "'exact' or 'disc' (the paper's model)"),
     "slope": (str, OneOf(SLOPE_MODELS), " or ".join(f"{name!r} ({SLOPE_MODEL_DOCS[name]})" for name in SLOPE_MODELS)),
 }
+# What tilt a car senses and reports: the sheet's, or its rigid body's (physics.chassis).
+CHASSIS_CHOICES = ("none", "paper")
 VEHICLE_KEYS = {
     "name": (str, lambda v: v != "", "a non-empty string"),
     "preset": (str, OneOf(VEHICLE_PRESETS), f"one of {list(VEHICLE_PRESETS)}"),
@@ -94,6 +97,8 @@ VEHICLE_KEYS = {
     "epsilon": (NUMBER, lambda v: abs(v) < 1, "a number in (-1, 1)"),
     "drive_compliance": (NUMBER, *within(0.0, 100.0, "m/(s N): the speed the motor loses per newton of "
                                                        "traction, 0 for a motor that holds its speed")),
+    "chassis": (str, OneOf(CHASSIS_CHOICES), "'none' (the car senses the sheet's tilt under its centre) or "
+                "'paper' (its rigid body on three contacts, from the paper's hardware: docs/dynamics.md)"),
     "controller": (dict, _any, "a table"),
     "noise": (dict, _any, "a table"),
 }
@@ -270,7 +275,7 @@ def _table_knots(ctrl: dict, where: str, source: str) -> tuple:
             None if slopes is None else np.degrees(np.asarray(slopes, dtype=float)))
 
 
-def _vehicle(table: dict, k: int, source: str) -> VehicleSetup:
+def _vehicle(table: dict, k: int, source: str, membrane: Membrane) -> VehicleSetup:
     where = f"vehicle.{k}"
     table = _checked(table, VEHICLE_KEYS, where, source)
     mech = {key: table[key] for key in MECHANICS if key in table}
@@ -280,11 +285,25 @@ def _vehicle(table: dict, k: int, source: str) -> VehicleSetup:
         for key in ("mass", "radius"):
             _required(table, key, where, source)
         vehicle = Vehicle(**mech)
+    if table.get("chassis", "none") == "paper":
+        vehicle = _with_paper_chassis(vehicle, table, where, source, membrane)
     return VehicleSetup(name=table.get("name", f"vehicle{k}"), vehicle=vehicle,
                         speed=_speed_law(table, where, source), r0=float(_required(table, "r0", where, source)),
                         phi0=angle_radians(table.get("phi0", 0.0)),
                         heading0=angle_radians(table.get("heading0", 90.0)),
                         noise=Noise(**_checked(table.get("noise", {}), NOISE_KEYS, f"{where}.noise", source)))
+
+
+def _with_paper_chassis(vehicle: Vehicle, table: dict, where: str, source: str, membrane: Membrane) -> Vehicle:
+    """The vehicle on its preset's rigid body (physics.chassis.paper_chassis)
+    on this membrane."""
+    if "preset" not in table:
+        raise ScenarioError(f"{source}: {where}.chassis = 'paper' is not allowed without a preset: the "
+                            f"paper's chassis is that of {' or '.join(VEHICLE_PRESETS)}")
+    try:
+        return dataclasses.replace(vehicle, chassis=paper_chassis(table["preset"], membrane))
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: {where}.chassis = 'paper' is not allowed here: {exc}") from None
 
 
 def parse(text: str, source: str = "<scenario>") -> Scenario:
@@ -313,7 +332,7 @@ def from_document(doc: dict, source: str = "<scenario>", text: str = "") -> Scen
         tables = _required(doc, "vehicle", "scenario", source)
     if not isinstance(tables, list) or (not tables and "swarm" not in doc):
         raise ScenarioError(f"{source}: vehicle = {tables!r} is not allowed: give one or more [[vehicle]] tables")
-    vehicles = tuple(_vehicle(t, k, source) for k, t in enumerate(tables))
+    vehicles = tuple(_vehicle(t, k, source, membrane) for k, t in enumerate(tables))
     run = {**RUN_DEFAULTS, **_checked(doc.get("run", {}), RUN_KEYS, "run", source)}
     duration = float(_required(run, "duration", "run", source))
     options = _run_options(run)

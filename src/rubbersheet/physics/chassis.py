@@ -40,6 +40,9 @@ from . import greens
 from .membrane import Membrane, _finite, _require
 from .vehicle import GRAVITY, Vehicle
 
+# The tension the engine's gains were derived for must be the sheet's.
+_SAME_TENSION = 1e-9
+
 INCH = 0.0254  # m
 
 
@@ -75,6 +78,10 @@ class Chassis:
     wheel_contact, caster_contact : float
         a (m): radius of the sheet's contact patch under each wheel and under
         the caster (:func:`contact_radius`).
+    tension : float
+        T (N/m) of the sheet the car stands on, ``sigma g lam``
+        (:func:`membrane_tension`): the patches above and the engine's
+        tipping gains (:meth:`sensor_gains`) hold on that sheet only.
     """
 
     track: float
@@ -82,21 +89,52 @@ class Chassis:
     com_height: float
     wheel_contact: float
     caster_contact: float
+    tension: float
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             object.__setattr__(self, f.name, _finite(f.name, getattr(self, f.name)))
-        for name in ("track", "wheelbase", "wheel_contact", "caster_contact"):
+        for name in ("track", "wheelbase", "wheel_contact", "caster_contact", "tension"):
             _require(name, getattr(self, name), getattr(self, name) > 0, "must be > 0 (m)")
         _require("com_height", self.com_height, self.com_height >= 0, "must be >= 0 (m)")
         _require("wheel_contact", self.wheel_contact, 2 * self.wheel_contact < self.track,
                  f"the two wheels' patches must not overlap: < track / 2 = {self.track / 2} m")
+        _require("caster_contact", self.caster_contact, self.caster_contact + self.wheel_contact
+                 < math.hypot(self.wheelbase, self.track / 2), "the caster's patch must not touch a wheel's")
 
     def contacts(self, com_offset: float):
         """Contact points (3, 2) in the body frame (m), origin at the centre of
         mass's foot, x ahead: left wheel, right wheel, caster."""
         half = self.track / 2
         return np.array([[-com_offset, half], [-com_offset, -half], [self.wheelbase - com_offset, 0.0]])
+
+    def sensor_gains(self, vehicle: Vehicle):
+        """``(roll_gain, pitch_gain, level_slope)`` of the body on a sheet of
+        this tension, in closed form (docs/dynamics.md, "A rigid car on three
+        contacts"): the tipping gains G of the loop lean -> load shift ->
+        sinking, and the nose-up slope of three unequally loaded patches
+        before that loop amplifies it. The engine's sensed tilt
+        (engine.dynamics.sensed_tilt) is ``atan |((s_u + level) / (1 -
+        G_pitch), s_n / (1 - G_roll))|`` of the sheet's slope along (s_u)
+        and across (s_n) the heading. Raises ValueError if a gain is 1 or
+        more (the car cannot stand) or the caster would carry no load."""
+        weight = vehicle.mass * GRAVITY
+        lw, lf, h = self.track, self.wheelbase, self.com_height
+        aw, ac = self.wheel_contact, self.caster_contact
+        _require("com_offset", vehicle.com_offset, 0 < vehicle.com_offset < lf,
+                 f"the centre of mass must lie between the axle and the caster: 0 < com_offset < {lf} m")
+        diagonal = math.hypot(lf, lw / 2)
+        roll_gain = weight * h * math.log(lw / aw) / (math.pi * self.tension * lw**2)
+        pitch_gain = weight * h * math.log(diagonal**2 / (ac * math.sqrt(aw * lw))) / (
+            2 * math.pi * self.tension * lf**2)
+        if max(roll_gain, pitch_gain) >= 1:
+            raise ValueError(f"com_height = {h!r} is not allowed for this car: it tips over on the soft sheet "
+                             f"(tipping gains {roll_gain:.3g}, {pitch_gain:.3g}; each must be < 1)")
+        caster = weight * vehicle.com_offset / lf
+        wheel = (weight - caster) / 2
+        level = (caster * math.log(ac / diagonal) + wheel * math.log(diagonal**2 / (aw * lw))) / (
+            2 * math.pi * self.tension * lf)
+        return roll_gain, pitch_gain, level
 
 
 def paper_chassis(name: str, membrane: Membrane) -> Chassis:
@@ -125,7 +163,7 @@ def paper_chassis(name: str, membrane: Membrane) -> Chassis:
     tension = membrane_tension(membrane)
     return Chassis(track=track, wheelbase=wheelbase, com_height=wheel_radius,
                    wheel_contact=contact_radius(wheel_load, wheel_radius, tension),
-                   caster_contact=contact_radius(caster_load, ball, tension))
+                   caster_contact=contact_radius(caster_load, ball, tension), tension=tension)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -205,8 +243,13 @@ def body_pose(membrane: Membrane, vehicle: Vehicle, chassis: Chassis, position, 
 
     Raises ValueError when the car tips over: a tipping gain of 1 or more (the
     soft support cannot hold the raised centre of mass) or a contact that
-    would pull (a negative load).
+    would pull (a negative load); and when the chassis was derived for a
+    sheet of another tension.
     """
+    tension = membrane_tension(membrane)
+    if abs(chassis.tension - tension) > _SAME_TENSION * tension:
+        raise ValueError(f"chassis.tension = {chassis.tension!r} is not allowed on this membrane: its tension "
+                         f"is {tension!r} N/m (sigma g lam); derive the chassis for it (paper_chassis)")
     system = pose_system(membrane, vehicle, chassis, position, float(heading), others)
     gains = np.sort(np.linalg.eigvals(np.eye(2) - system["A"]).real)
     if gains[-1] >= 1:

@@ -113,6 +113,14 @@ class Vehicle:
         drive_compliance m g`` (:attr:`motor_droop`). 0 (the default): a
         motor that holds the speed its law sets (docs/dynamics.md, "A motor
         that slows under load").
+    chassis : physics.chassis.Chassis, optional
+        The car's rigid body on three contacts (:func:`rubbersheet.physics.chassis.paper_chassis`).
+        Given, the tilt the car senses (its speed law's, an IMU's) and
+        reports is its body's: the sheet's slope along and across the heading
+        amplified by the tipping gains, plus the level pitch of its three
+        contacts (``Chassis.sensor_gains``). The turning law keeps the
+        sheet's slope (docs/dynamics.md, "A rigid car on three contacts").
+        None (the default): the tilt of the sheet under its centre.
     """
 
     mass: float
@@ -122,11 +130,12 @@ class Vehicle:
     C: Optional[float] = None
     epsilon: Optional[float] = None
     drive_compliance: float = 0.0
+    chassis: Optional[object] = None
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if value is not None:
+            if value is not None and f.name != "chassis":
                 object.__setattr__(self, f.name, _finite(f.name, value))
         _require("mass", self.mass, self.mass > 0, "must be > 0 (kg)")
         _require("radius", self.radius, self.radius > 0, "must be > 0 (m)")
@@ -135,6 +144,11 @@ class Vehicle:
             _require("C", self.C, 0 <= self.C <= 1, "must lie in [0, 1]")
         _require("drive_compliance", self.drive_compliance, 0 <= self.drive_compliance <= 100,
                  "must lie in [0, 100] (m/(s N))")
+        if self.chassis is not None:
+            from .chassis import Chassis  # chassis.py builds on this module
+
+            _require("chassis", self.chassis, isinstance(self.chassis, Chassis), "a Chassis or None")
+            self.chassis.sensor_gains(self)  # refuses a car that cannot stand
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "Vehicle":
@@ -161,6 +175,16 @@ class Vehicle:
         """kappa = drive_compliance m g (m/s): the speed lost per unit uphill
         slope along the heading, ``v = v_law - kappa s``."""
         return self.drive_compliance * self.mass * GRAVITY
+
+    @property
+    def sensor(self) -> tuple:
+        """``(flag, pitch amplification, roll amplification, level slope)``,
+        what the engine's sensed tilt reads (engine.layout): flag 0 without
+        a chassis (the sheet's own tilt)."""
+        if self.chassis is None:
+            return 0.0, 1.0, 1.0, 0.0
+        roll_gain, pitch_gain, level = self.chassis.sensor_gains(self)
+        return 1.0, 1.0 / (1.0 - pitch_gain), 1.0 / (1.0 - roll_gain), level
 
     def motor_load_factor(self, speed: float) -> float:
         """alpha = kappa / v (dimensionless): ``v (1 - alpha s)`` at the law's

@@ -36,11 +36,12 @@ class Model:
         units), e.g. ``("paper-light.com_offset", 0.005)``.
     description : str
     chassis : bool
-        Read the car's tilt from its rigid body on three contacts
-        (physics.chassis, :func:`~rubbersheet.physics.chassis.paper_chassis`)
-        instead of from the sheet under its centre, in the measures that read
-        a tilt. The paths are the slope model's: the body's pose does not turn
-        the car.
+        The cars sense and report the tilt of their rigid body on three
+        contacts (physics.chassis, :func:`~rubbersheet.physics.chassis.paper_chassis`;
+        a scenario's ``chassis = "paper"``) instead of the sheet's under their
+        centre: the tilt measures read the body's exact pose, the tilt
+        controllers the engine's sensed tilt. The turning law keeps the
+        sheet's slope.
     """
 
     name: str
@@ -87,7 +88,8 @@ class Model:
             match = re.search(r'(?m)^preset = "([^"]+)"$', table)
             if table.startswith("[[") and match:
                 present = set(re.findall(r"(?m)^(\w+) = ", table))
-                extra = "".join(f"{field} = {value!r}\n" for field, value in self.overrides(match.group(1)).items()
+                fields = {**self.overrides(match.group(1)), **({"chassis": "paper"} if self.chassis else {})}
+                extra = "".join(f"{field} = {_toml(value)}\n" for field, value in fields.items()
                                 if field not in present)
                 table = table[:match.end() + 1] + extra + table[match.end() + 1:]
             out.append(table)
@@ -107,12 +109,17 @@ MODELS = {
                                           sorted(PAPER_COMPLIANCE.items())),
                    description="the default with the cars' motors slowing under load, v = v0 - kappa s, "
                    "kappa = (dv/dF) m g from the gearmotors' torque-speed lines (docs/dynamics.md)"),
-    "rigid-readout": Model("rigid-readout", "tilt", chassis=True,
-                           description="the default's paths, with the tilt read from the rigid car on three "
-                           "contacts (its body's plane through the wheels' and the caster's heights, the "
-                           "centre of mass leaning on the soft sheet; docs/dynamics.md); the body's pose "
-                           "does not turn the car"),
+    "rigid-imu": Model("rigid-imu", "tilt", chassis=True,
+                       description="the default, with the cars sensing the tilt of their rigid body on three "
+                       "contacts (the body's plane through the wheels' and the caster's heights, the centre "
+                       "of mass leaning on the soft sheet; docs/dynamics.md): the tilt measures and the tilt "
+                       "controller read it, the turning law keeps the sheet's slope"),
 }
+
+
+def _toml(value) -> str:
+    """A scenario value as TOML: a string quoted, a number as Python writes it."""
+    return f'"{value}"' if isinstance(value, str) else repr(value)
 
 
 def model(name: str) -> Model:
