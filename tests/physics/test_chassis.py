@@ -195,8 +195,10 @@ def test_the_rigid_imu_model_reads_the_bodys_tilt():
     from rubbersheet import validation
 
     imu = validation.model("rigid-imu")
-    assert 'chassis = "paper"' in imu.scenario_text('[membrane]\npreset = "paper-flat"\n\n[[vehicle]]\n'
-                                                   'preset = "paper-heavy"\n')
+    two_cars = ('[membrane]\npreset = "paper-flat"\n\n[[vehicle]]\npreset = "paper-heavy"\n\n'
+                '[vehicle.controller]\nkind = "tilt"\n\n[[vehicle]]\npreset = "paper-heavy"\n')
+    controlled, passive = imu.scenario_text(two_cars).split("[[vehicle]]")[1:]
+    assert 'chassis = "paper"' in controlled and "chassis" not in passive   # only a tilt controller reads it
     row, = validation.validate(imu, ["typical-tilt"])["claims"]
     default, = validation.validate(validation.model("default"), ["typical-tilt"])["claims"]
     membrane = Membrane.preset("paper-D13.9")
@@ -204,3 +206,12 @@ def test_the_rigid_imu_model_reads_the_bodys_tilt():
     pose = ch.body_pose(membrane, HEAVY, ch.paper_chassis("paper-heavy", membrane), (r_c, 0.0), math.pi / 2)
     assert row["model"] == pytest.approx(math.degrees(pose.tilt), abs=0.2)
     assert row["model"] > default["model"] + 5   # the level pitch, about 10 deg, comes on top
+
+
+def test_the_example_gives_the_tilts_docs_dynamics_shows():
+    from examples import rigid_car_tilt as ex
+
+    r_c = ex.circular_radius(Membrane.preset("paper-D13.9"), HEAVY)
+    _, sheet, tilt, pitch, roll, tipped = ex.orbit_row("paper-D13.9", r_c, "circular orbit")
+    assert (round(r_c, 3), round(sheet, 1), round(tilt, 1), round(pitch, 1), round(roll, 1), tipped) == (
+        0.586, 5.4, 14.2, 10.6, 9.6, 0)

@@ -209,10 +209,11 @@ def test_cli_design_writes_its_outputs(tmp_path):
 def test_the_engine_passes_every_speed_parameter():
     from rubbersheet.engine.dynamics import _speed_params
 
-    from rubbersheet.engine.layout import MOTOR, NP, SPEED
+    from rubbersheet.engine.layout import LEVEL_PITCH, MOTOR, NP, SENSOR, SPEED
     run = np.arange(3 * NP, dtype=float)
-    # the speed law's parameters, then the motor's droop: the law sees every one of its own and nothing else
-    assert MOTOR == SPEED + speed_laws.SPEED_PARAMS and NP == MOTOR + 1
+    # the speed law's parameters, then the motor's droop and the sensor's four:
+    # the law sees every one of its own and nothing else
+    assert MOTOR == SPEED + speed_laws.SPEED_PARAMS and SENSOR == MOTOR + 1 and NP == LEVEL_PITCH + 1 == MOTOR + 5
     assert _speed_params.py_func(run, NP) == tuple(run[NP + SPEED:NP + MOTOR])
 
 

@@ -144,10 +144,9 @@ class Vehicle:
             _require("C", self.C, 0 <= self.C <= 1, "must lie in [0, 1]")
         _require("drive_compliance", self.drive_compliance, 0 <= self.drive_compliance <= 100,
                  "must lie in [0, 100] (m/(s N))")
-        if self.chassis is not None:
-            from .chassis import Chassis  # chassis.py builds on this module
-
-            _require("chassis", self.chassis, isinstance(self.chassis, Chassis), "a Chassis or None")
+        if self.chassis is not None:  # a physics.chassis.Chassis (that module builds on this one)
+            _require("chassis", self.chassis, callable(getattr(self.chassis, "sensor_gains", None)),
+                     "a physics.chassis.Chassis or None")
             self.chassis.sensor_gains(self)  # refuses a car that cannot stand
 
     @classmethod

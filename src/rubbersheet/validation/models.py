@@ -79,16 +79,22 @@ class Model:
     def scenario_text(self, text: str) -> str:
         """A scenario's TOML with this model's slope and overrides: each
         ``[[vehicle]]`` table naming a preset gets the fields it does not set
-        itself, and the ``[membrane]`` table the slope model."""
+        itself, and the ``[membrane]`` table the slope model. With
+        :attr:`chassis`, the cars whose controller reads the tilt get
+        ``chassis = "paper"``; a constant-speed car's path does not depend on
+        it, and the heavier cars of the cohesion runs would tip over on the
+        paper's chassis (docs/dynamics.md)."""
         text = re.sub(r'(?m)^(slope|green) = "[^"]*"\n', "", text)
         text = re.sub(r'(?m)^(\[membrane\]\n)', f'\\1slope = "{self.slope}"\ngreen = "{self.green}"\n', text)
         tables = re.split(r"(?m)^(?=\[)", text)
         out = []
-        for table in tables:
+        for k, table in enumerate(tables):
             match = re.search(r'(?m)^preset = "([^"]+)"$', table)
             if table.startswith("[[") and match:
                 present = set(re.findall(r"(?m)^(\w+) = ", table))
-                fields = {**self.overrides(match.group(1)), **({"chassis": "paper"} if self.chassis else {})}
+                reads_tilt = _reads_tilt(tables[k + 1] if k + 1 < len(tables) else "")
+                fields = {**self.overrides(match.group(1)), **({"chassis": "paper"} if self.chassis and reads_tilt
+                                                                 else {})}
                 extra = "".join(f"{field} = {_toml(value)}\n" for field, value in fields.items()
                                 if field not in present)
                 table = table[:match.end() + 1] + extra + table[match.end() + 1:]
@@ -115,6 +121,17 @@ MODELS = {
                        "of mass leaning on the soft sheet; docs/dynamics.md): the tilt measures and the tilt "
                        "controller read it, the turning law keeps the sheet's slope"),
 }
+MODELS["motor-rigid-imu"] = dataclasses.replace(
+    MODELS["motor"], name="motor-rigid-imu", chassis=True,
+    description="both options of the car the paper built: the motors slowing under load (motor) and the "
+    "cars sensing their rigid body's tilt (rigid-imu)")
+
+
+def _reads_tilt(table: str) -> bool:
+    """Whether a scenario's table is a vehicle's controller that reads the tilt."""
+    header = table.split("\n", 1)[0]
+    kind = re.search(r'(?m)^kind = "([^"]+)"$', table)
+    return header.endswith(".controller]") and kind is not None and kind.group(1) != "constant"
 
 
 def _toml(value) -> str:
