@@ -114,6 +114,7 @@ def cases(inputs, out):
         "cite": ["cite"],
         "compile": ["compile", "dop853_membrane"],  # compiled by the other tests in any case
         "membrane": ["membrane", "--vehicle", "0.6,0,0.165,0.05", "-o", str(out)],  # --3d: test_cli_json
+        "pose": ["pose", "--other", "0.3,0.3,0.165,0.05"],
         "simulate": ["simulate", str(inputs / "orbit.toml"), "--csv", "--motive", "-o", str(out)],
         "demo": ["demo", "-o", str(out)],
         "reproduce": ["reproduce", "--quick", "-o", str(out)],
@@ -206,7 +207,7 @@ def test_json_lists_every_file_written(name, inputs, tmp_path, monkeypatch):
         assert summary["figure"].endswith(".png") and summary["output"].endswith(".nc")
     else:  # every figure it wrote had its axes checked
         assert {Path(f).name for f in files if f.endswith(".png")} <= set(figures)
-    if name not in ("cite", "compile"):  # these write no file (compile: numba's cache only)
+    if name not in ("cite", "compile", "pose"):  # these write no file (compile: numba's cache only)
         assert files, f"{name} wrote nothing"
 
 
@@ -255,6 +256,7 @@ def test_ctrl_c_is_one_line_exit_130_and_no_half_written_file(name, inputs, tmp_
     import rubbersheet.api.precompile
     import rubbersheet.cli.info
     import rubbersheet.experiments.schwarzschild
+    import rubbersheet.physics.chassis
 
     stand_ins(monkeypatch)
     out = tmp_path / "out"
@@ -266,6 +268,8 @@ def test_ctrl_c_is_one_line_exit_130_and_no_half_written_file(name, inputs, tmp_
         interrupt_in(monkeypatch, rubbersheet.analysis.fit, "fit_vehicle")
     elif name == "compile":  # writes no file: interrupted in its first run
         interrupt_in(monkeypatch, rubbersheet.api.precompile, "_vehicle_run")
+    elif name == "pose":  # writes no file: interrupted in the pose
+        interrupt_in(monkeypatch, rubbersheet.physics.chassis, "body_pose")
     elif name == "design":  # interrupted in its simulations
         interrupt_in(monkeypatch, rubbersheet.experiments.schwarzschild, "programme")
     else:
@@ -280,7 +284,7 @@ def test_ctrl_c_is_one_line_exit_130_and_no_half_written_file(name, inputs, tmp_
         assert lines[-1] == INTERRUPTED and lines[:-1] == ([lines[0]] if name in OWN_LINES else []), lines
         if name in OWN_LINES:
             assert lines[0].startswith(OWN_LINES[name])
-    assert name in ("cite", "compile", "fit", "design") or len(stopped) == 1, "the interrupt was not reached"
+    assert name in ("cite", "compile", "pose", "fit", "design") or len(stopped) == 1, "the interrupt was not reached"
     left = written(out) | {str(p) for p in tmp_path.iterdir() if p.name != "out"}
     assert not any(Path(p).name.startswith(".") for p in left), f"a temporary file is left: {left}"
     assert not any(Path(p) in stopped for p in map(Path, left))

@@ -54,6 +54,27 @@ def test_membrane_json_lists_its_figures(tmp_path):
     assert summary["membrane"]["depression"] == 0.139 and summary["membrane"]["slope"] == "tilt"
 
 
+def test_pose_json_is_the_body_pose():
+    import math
+
+    from rubbersheet import Membrane, Vehicle
+    from rubbersheet.physics import chassis as ch
+
+    result = runner.invoke(app, ["pose", "--preset", "paper-D9.6", "--r", "0.5", "--phi", "30", "--heading", "60",
+                                 "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    sheet = Membrane.preset("paper-D9.6")
+    car = Vehicle.preset("paper-heavy")
+    foot = (0.5 * math.cos(math.radians(30)), 0.5 * math.sin(math.radians(30)))
+    want = ch.body_pose(sheet, car, ch.paper_chassis("paper-heavy", sheet), foot, math.radians(90))
+    assert summary["pose"]["tilt_deg"] == pytest.approx(math.degrees(want.tilt), rel=1e-12)
+    assert summary["pose"]["loads"] == pytest.approx(want.loads.tolist(), rel=1e-12)
+    assert summary["files"] == [] and summary["chassis"]["track"] == 0.06
+    refused = runner.invoke(app, ["pose", "--r", "0.8", "--heading", "0"])   # straight uphill: the caster lifts
+    assert refused.exit_code == 2 and "tips over" in refused.stderr and "Traceback" not in refused.output
+
+
 @pytest.fixture(scope="module")
 def run_file(tmp_path_factory):
     """A hand-made trajectory file of the demo's sheet and car (no engine):

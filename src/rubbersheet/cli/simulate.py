@@ -4,6 +4,7 @@ the sheet, scenarios and the embedded demo. Registered on the app by
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Optional
@@ -263,3 +264,62 @@ def demo(
         return parse(DEMO, "<demo>")
 
     _simulate(demo_scenario, output, "demo", as_json)
+
+
+@command()
+@reports_bad_input
+def pose(
+    preset: str = typer.Option("paper-D13.9", help="membrane preset (paper-D5.3, paper-D9.6, paper-D13.9, "
+                               "paper-D17, paper-flat)"),
+    car: str = typer.Option("paper-heavy", help="the car, on its paper chassis: paper-heavy or paper-light"),
+    r: float = typer.Option(0.6, help="where its centre of mass stands: radius (m)"),
+    phi: float = typer.Option(0.0, help="... and azimuth (degrees)"),
+    heading: float = typer.Option(90.0, help="its heading from the outward radial direction (degrees, "
+                                  "counter-clockwise positive; 90: across the slope)"),
+    other: list[str] = typer.Option([], "--other", help="another vehicle x,y,mass,radius (m,m,kg,m) loading "
+                                    "the sheet; repeat for more"),
+    as_json: bool = typer.Option(False, "--json", help="print the JSON summary on stdout, nothing else"),
+):
+    """The pose of a parked car on its rigid body's three contacts: the tilt its IMU reads, its pitch and
+    roll, the contacts' loads, against the sheet's tilt under its centre (docs/dynamics.md). Writes no
+    file."""
+    from ..io.scenario import membrane_from_table
+    from ..physics import chassis as ch
+    from ..physics.vehicle import VEHICLE_PRESETS, Vehicle
+
+    if car not in VEHICLE_PRESETS:
+        raise InputError(f"--car = {car!r} is not allowed: choose one of {', '.join(VEHICLE_PRESETS)}")
+    sheet = membrane_from_table(dict(preset=preset), "rubbersheet pose")
+    body = ch.paper_chassis(car, sheet)
+    vehicle = Vehicle.preset(car, chassis=body)
+    others = [((x, y), m, a) for x, y, m, a in map(parse_vehicle, other)]
+    foot = (r * math.cos(math.radians(phi)), r * math.sin(math.radians(phi)))
+    psi = math.radians(phi + heading)
+    found = ch.body_pose(sheet, vehicle, body, foot, psi, others)
+    row = dict(x=foot[0], y=foot[1], heading_deg=math.degrees(psi), tilt_deg=math.degrees(found.tilt),
+               pitch_deg=math.degrees(found.pitch), roll_deg=math.degrees(found.roll),
+               sheet_tilt_deg=math.degrees(_sheet_tilt(sheet, vehicle, foot, others)),
+               loads=found.loads.tolist(), tipping_gains=found.tipping_gains.tolist())
+    if as_json:
+        print_json(dict(membrane=preset, car=car, chassis=dataclasses.asdict(body), pose=row), [])
+        return
+    out.print(_pose_table(preset, car, row))
+
+
+def _sheet_tilt(sheet, vehicle, foot, others) -> float:
+    """The tilt (rad) of the sheet under the car's centre, the others loading it (the engine without a chassis)."""
+    positions = [foot, *(o[0] for o in others)]
+    grad = sheet.vehicle_tilt_gradients(positions, [vehicle.mass, *(o[1] for o in others)],
+                                        [vehicle.radius, *(o[2] for o in others)])[0]
+    return math.atan(math.hypot(*grad))
+
+
+def _pose_table(preset, car, row) -> Table:
+    table = Table(title=f"{car} on {preset} at ({number(row['x'], 'm')}, {number(row['y'], 'm')}), heading "
+                        f"{number(row['heading_deg'], 'deg')}")
+    for column in ("body tilt (deg)", "pitch (deg)", "roll (deg)", "sheet's tilt (deg)", "loads (N)",
+                   "tipping gains"):
+        table.add_column(column, justify="right")
+    table.add_row(*(cell(row[key], "deg") for key in ("tilt_deg", "pitch_deg", "roll_deg", "sheet_tilt_deg")),
+                  ", ".join(f"{v:.3f}" for v in row["loads"]), ", ".join(f"{v:.3f}" for v in row["tipping_gains"]))
+    return table
