@@ -47,8 +47,9 @@ import numba as nb
 import numpy as np
 
 from . import dopri as _dopri
-from .dopri import (_INLINE, RESULT_FIELDS, STATUS, Solution, _as_vector, _copy, _hinit, _resize,
-                    make_accept_step, make_batch, make_solve, no_events)
+from .dopri import (_INLINE, RESULT_FIELDS, STATUS, Solution, _as_vector, _copy, _hinit, _resize, before_trial,
+                    initial_samples, make_accept_step, make_after_trial, make_batch, make_solve,
+                    next_step, no_events, start_run)
 
 __all__ = ["RESULT_FIELDS", "STATUS", "Solution", "integrate", "integrate_batch",
            "integrate_fixed", "no_events", "solve"]
@@ -350,42 +351,8 @@ def scratch(n, ne):
             np.empty(ne), np.empty(ne), np.empty(ne, np.int64), np.empty(ne, np.int64), np.empty(ne))
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def before_trial(t, h, t_end, d, n_trials, max_steps):
-    """(status, h, last) before a trial step from t: status -1 (max_steps
-    trials made) or -2 (h too small or not finite) to stop, else 0, with h cut
-    to end at t_end (``last``) where t + 1.01 h would pass it."""
-    if n_trials >= max_steps:
-        return -1, h, False
-    if 0.1 * abs(h) <= abs(t) * EPS or not math.isfinite(h):
-        return -2, h, False
-    if (t + 1.01 * h - t_end) * d > 0.0:
-        return 0, t_end - t, True
-    return 0, h, False
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def after_trial(err, h, facold):
-    """(accepted, h, h_new) after a trial of size h with error norm err: a
-    rejected trial gives the h of the next one (a non-finite one the smallest
-    factor), an accepted one the proposed next step h_new (before
-    :func:`next_step`'s limits); facold is the last accepted step's norm."""
-    if not math.isfinite(err):  # non-finite trial state: shrink hard
-        return False, h * FAC_MIN, h
-    fac11 = err ** EXPO1
-    if err > 1.0:
-        return False, h / min(1.0 / FAC_MIN, fac11 / SAFE), h
-    fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac11 / facold ** BETA / SAFE))
-    return True, h, h / fac
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def next_step(h, h_new, reject, d, hmax):
-    """The step after an accepted one: h_new, no larger than h right after a
-    rejection, and at most hmax (d = +-1: the direction)."""
-    if reject:
-        h_new = d * min(abs(h_new), abs(h))
-    return d * min(abs(h_new), hmax)
+after_trial = make_after_trial(SAFE, FAC_MIN, FAC_MAX, BETA, EXPO1)
+"""DOP853's step control (dopri.make_after_trial): (accepted, h, h_new) after a trial."""
 
 
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
@@ -397,10 +364,9 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
     """
     n = y0.size
     ne = terminal.size
-    ns = sample_times.size
     atol_v = _as_vector(atol, n)
     rtol_v = _as_vector(rtol, n)
-    samples = np.full((ns, n), np.nan)
+    samples = np.full((sample_times.size, n), np.nan)
     y = y0.copy()
     ynew, ytmp, k, rc, g_old, g_new, gtmp, fired_j, fired_s, fired_t = scratch(n, ne)
     n_logged = ne - ne  # (not a literal 0: literals would specialise _resize once more)
@@ -414,65 +380,46 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
     d = 1.0 if t_end >= t0 else -1.0
     hmax = abs(t_end - t0)
     t = t0
-    isamp = 0
-    while isamp < ns and (sample_times[isamp] - t0) * d <= 0.0:
-        _copy(samples[isamp], y)
-        isamp += 1
-
+    isamp = initial_samples(y, t0, d, sample_times, samples)
     if hmax > 0.0:
-        rhs(t, y, shared, run, k[0])
-        nfev += 1
-        finite = True
-        for i in range(n):
-            finite = finite and math.isfinite(y[i]) and math.isfinite(k[0, i])
-        if not finite:
-            status = -2
-        else:
-            if ne > 0:
-                events(t, y, shared, run, g_old)
-            if first_step > 0.0:
-                h = d * min(first_step, hmax)
-            else:
-                h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1], 8.0)
+        ok, h, nfev = start_run(rhs, events, t, y, d, hmax, first_step, atol_v, rtol_v, shared, run, k,
+                                 ynew, g_old, 8.0)
+        status = 0 if ok else -2
+        facold = 1e-4
+        reject = False
+        while ok:
+            status, h, last = before_trial(t, h, t_end, d, n_steps + n_rej, max_steps)
+            if status != 0:
+                break
+            _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
+            nfev += N_STAGES - 1
+            err = _error_norm(y, ynew, k, h, atol_v, rtol_v)
+            if err <= 1.0:  # FSAL stage, f(t + h, ynew): must be finite too
+                rhs(t + h, ynew, shared, run, k[N_STAGES])
                 nfev += 1
-            facold = 1e-4
-            reject = False
-            while True:
-                status, h, last = before_trial(t, h, t_end, d, n_steps + n_rej, max_steps)
-                if status != 0:
-                    break
-                _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
-                nfev += N_STAGES - 1
-                err = _error_norm(y, ynew, k, h, atol_v, rtol_v)
-                if err <= 1.0:  # FSAL stage, f(t + h, ynew): must be finite too
-                    rhs(t + h, ynew, shared, run, k[N_STAGES])
-                    nfev += 1
-                    for i in range(n):
-                        if not math.isfinite(k[N_STAGES, i]):
-                            err = np.inf
-                accepted, h, hnew = after_trial(err, h, facold)
-                if not accepted:
-                    n_rej += 1
-                    reject = True
-                    continue
+                for i in range(n):
+                    if not math.isfinite(k[N_STAGES, i]):
+                        err = np.inf
+            accepted, h, hnew = after_trial(err, h, facold)
+            if not accepted:
+                n_rej += 1
+                reject = True
+                continue
 
-                # Accepted step: events, samples, then advance (dopri's code).
-                facold = max(err, 1e-4)
-                n_steps += 1
-                t_new = t_end if last else t + h
-                stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
-                    rhs, events, t, t_new, h, d, y, ynew, k, N_STAGES, rc, shared,
-                    run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
-                    sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
-                nfev += nd
-                if stop:
-                    status = 1
-                    break
-                if last:
-                    status = 0
-                    break
-                h = next_step(h, hnew, reject, d, hmax)
-                reject = False
+            # Accepted step: events, samples, then advance (dopri's code).
+            facold = max(err, 1e-4)
+            n_steps += 1
+            t_new = t_end if last else t + h
+            stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
+                rhs, events, t, t_new, h, d, y, ynew, k, N_STAGES, rc, shared,
+                run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
+                sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
+            nfev += nd
+            if stop or last:
+                status = 1 if stop else 0
+                break
+            h = next_step(h, hnew, reject, d, hmax)
+            reject = False
     ev_index, ev_dir, ev_time, ev_state = _resize(ev_index, ev_dir, ev_time, ev_state, n_logged,
                                                   n_logged)
     return (samples, isamp, status, t, y, ev_index, ev_dir, ev_time, ev_state, n_logged, n_steps,

@@ -296,13 +296,120 @@ def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1, order):
     return d * min(100.0 * h, h1, hmax)
 
 
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+def _insert_fired(fired_j, fired_s, fired_t, nf, j, s, tr, d, terminal):
+    """Put event j (sign s, time tr) among the first nf fired events, sorted by
+    (time, terminal last, index): an insertion sort, one event at a time."""
+    pos = nf
+    while pos > 0 and ((fired_t[pos - 1] - tr) * d > 0.0 or (
+            fired_t[pos - 1] == tr and terminal[fired_j[pos - 1]]
+            and not terminal[j])):
+        fired_j[pos] = fired_j[pos - 1]
+        fired_s[pos] = fired_s[pos - 1]
+        fired_t[pos] = fired_t[pos - 1]
+        pos -= 1
+    fired_j[pos] = j
+    fired_s[pos] = s
+    fired_t[pos] = tr
+
+
+def _make_fire_events(dense, locate):
+    """``fire_events`` of :func:`make_accept_step` for a dense output and its root finder."""
+
+    @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+    def fire_events(rhs, events, t, t_new, h, d, y, ynew, k, rc, shared, run, ytmp, g_old, g_new, gtmp,
+                    fired_j, fired_s, fired_t, terminal, event_tol):
+        """Locate every event whose sign changes over the step, sorted into
+        fired_*: returns (how many, extra rhs evaluations, dense output made)."""
+        nfev = 0
+        dense_done = False
+        events(t_new, ynew, shared, run, g_new)
+        nf = 0
+        for j in range(terminal.size):
+            go = g_old[j]
+            gn = g_new[j]
+            if go < 0.0 and gn >= 0.0:
+                s = 1
+            elif go > 0.0 and gn <= 0.0:
+                s = -1
+            else:
+                continue
+            if not dense_done:
+                nfev += dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
+                dense_done = True
+            tr = locate(events, j, float(s), t, h, t, t_new, s * go, s * gn, rc,
+                         shared, run, ytmp, gtmp, event_tol)
+            _insert_fired(fired_j, fired_s, fired_t, nf, j, s, tr, d, terminal)
+            nf += 1
+        return nf, nfev, dense_done
+
+    return fire_events
+
+
+def _make_log_fired(interp):
+    """``log_fired`` of :func:`make_accept_step` for a dense output's interpolant."""
+
+    @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+    def log_fired(nf, t, t_new, h, ynew, rc, fired_j, fired_s, fired_t, terminal, ev_index, ev_dir, ev_time,
+                  ev_state, n_logged):
+        """Log the nf fired events in order, up to the first terminal one:
+        returns (stop, t_stop, n_logged, ev_index, ev_dir, ev_time, ev_state)."""
+        stop = False
+        t_stop = t_new
+        for m in range(nf):
+            tr = fired_t[m]
+            if n_logged == ev_time.size:
+                ev_index, ev_dir, ev_time, ev_state = _resize(
+                    ev_index, ev_dir, ev_time, ev_state, n_logged, 2 * n_logged)
+            ev_index[n_logged] = fired_j[m]
+            ev_dir[n_logged] = fired_s[m]
+            ev_time[n_logged] = tr
+            if tr == t_new:
+                _copy(ev_state[n_logged], ynew)
+            else:
+                interp(rc, (tr - t) / h, ev_state[n_logged])
+            n_logged += 1
+            if terminal[fired_j[m]]:
+                stop = True
+                t_stop = tr
+                break
+        return stop, t_stop, n_logged, ev_index, ev_dir, ev_time, ev_state
+
+    return log_fired
+
+
+def _make_fill_samples(dense, interp):
+    """``fill_samples`` of :func:`make_accept_step` for a dense output and its interpolant."""
+
+    @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+    def fill_samples(rhs, t, t_new, t_stop, h, d, y, ynew, k, rc, shared, run, ytmp, sample_times, samples,
+                     isamp, dense_done):
+        """The samples of the step up to t_stop: returns (isamp, extra rhs evaluations)."""
+        nfev = 0
+        while isamp < sample_times.size and (sample_times[isamp] - t_stop) * d <= 0.0:
+            ts = sample_times[isamp]
+            if ts == t_new:
+                _copy(samples[isamp], ynew)
+            else:
+                if not dense_done:
+                    nfev += dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
+                    dense_done = True
+                interp(rc, (ts - t) / h, samples[isamp])
+            isamp += 1
+        return isamp, nfev
+
+    return fill_samples
+
+
 def make_accept_step(dense, interp):
     """Bookkeeping after an accepted step, for an integrator with the given dense output.
 
     Shared by the integrators (dopri5, DOP853), built around their ``dense``
     and ``interp`` (compile-time constants of the returned function).
     """
-    locate = make_locate(interp)
+    fire_events = _make_fire_events(dense, make_locate(interp))
+    log_fired = _make_log_fired(interp)
+    fill_samples = _make_fill_samples(dense, interp)
 
     @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
     def accept_step(rhs, events, t, t_new, h, d, y, ynew, k, fsal, rc, shared, run, ytmp, g_old,
@@ -319,68 +426,20 @@ def make_accept_step(dense, interp):
         Returns (stop, t, isamp, n_logged, n_extra_rhs_evals, ev_index, ev_dir,
         ev_time, ev_state) with t the new time (t_new or the terminal event's).
         """
-        ne = terminal.size
-        ns = sample_times.size
         nfev = 0
         dense_done = False
         stop = False
         t_stop = t_new
-        if ne > 0:
-            events(t_new, ynew, shared, run, g_new)
-            nf = 0
-            for j in range(ne):
-                go = g_old[j]
-                gn = g_new[j]
-                if go < 0.0 and gn >= 0.0:
-                    s = 1
-                elif go > 0.0 and gn <= 0.0:
-                    s = -1
-                else:
-                    continue
-                if not dense_done:
-                    nfev += dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
-                    dense_done = True
-                tr = locate(events, j, float(s), t, h, t, t_new, s * go, s * gn, rc,
-                             shared, run, ytmp, gtmp, event_tol)
-                pos = nf  # insertion sort by (time, terminal last, index)
-                while pos > 0 and ((fired_t[pos - 1] - tr) * d > 0.0 or (
-                        fired_t[pos - 1] == tr and terminal[fired_j[pos - 1]]
-                        and not terminal[j])):
-                    fired_j[pos] = fired_j[pos - 1]
-                    fired_s[pos] = fired_s[pos - 1]
-                    fired_t[pos] = fired_t[pos - 1]
-                    pos -= 1
-                fired_j[pos] = j
-                fired_s[pos] = s
-                fired_t[pos] = tr
-                nf += 1
-            for m in range(nf):
-                tr = fired_t[m]
-                if n_logged == ev_time.size:
-                    ev_index, ev_dir, ev_time, ev_state = _resize(
-                        ev_index, ev_dir, ev_time, ev_state, n_logged, 2 * n_logged)
-                ev_index[n_logged] = fired_j[m]
-                ev_dir[n_logged] = fired_s[m]
-                ev_time[n_logged] = tr
-                if tr == t_new:
-                    _copy(ev_state[n_logged], ynew)
-                else:
-                    interp(rc, (tr - t) / h, ev_state[n_logged])
-                n_logged += 1
-                if terminal[fired_j[m]]:
-                    stop = True
-                    t_stop = tr
-                    break
-        while isamp < ns and (sample_times[isamp] - t_stop) * d <= 0.0:
-            ts = sample_times[isamp]
-            if ts == t_new:
-                _copy(samples[isamp], ynew)
-            else:
-                if not dense_done:
-                    nfev += dense(rhs, t, y, ynew, h, k, shared, run, ytmp, rc)
-                    dense_done = True
-                interp(rc, (ts - t) / h, samples[isamp])
-            isamp += 1
+        if terminal.size > 0:
+            nf, nfev, dense_done = fire_events(rhs, events, t, t_new, h, d, y, ynew, k, rc, shared, run, ytmp,
+                                               g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal,
+                                               event_tol)
+            stop, t_stop, n_logged, ev_index, ev_dir, ev_time, ev_state = log_fired(
+                nf, t, t_new, h, ynew, rc, fired_j, fired_s, fired_t, terminal, ev_index, ev_dir, ev_time,
+                ev_state, n_logged)
+        isamp, nd = fill_samples(rhs, t, t_new, t_stop, h, d, y, ynew, k, rc, shared, run, ytmp, sample_times,
+                                 samples, isamp, dense_done)
+        nfev += nd
         if stop:
             if t_stop == t_new:
                 _copy(y, ynew)
@@ -400,6 +459,110 @@ _accept_step = make_accept_step(_dense_step, _interp)
 
 
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+def _scratch(n, ne):
+    """One run's work arrays: y_new, y_tmp (n,), the stages k (7, n), the dense
+    output's coefficients (5, n), the event values g_old, g_new, g_tmp (ne,)
+    and the fired events' index, sign and time (ne,)."""
+    return (np.empty(n), np.empty(n), np.empty((7, n)), np.empty((5, n)), np.empty(ne), np.empty(ne),
+            np.empty(ne), np.empty(ne, np.int64), np.empty(ne, np.int64), np.empty(ne))
+
+
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+def initial_samples(y, t0, d, sample_times, samples):
+    """Copy y into the samples at or before t0; returns the next sample's index."""
+    isamp = 0
+    while isamp < sample_times.size and (sample_times[isamp] - t0) * d <= 0.0:
+        _copy(samples[isamp], y)
+        isamp += 1
+    return isamp
+
+
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+def start_run(rhs, events, t, y, d, hmax, given_step, atol_v, rtol_v, shared, run, k, ynew, g_old, order):
+    """The start of a run: f(t, y) into k[0], the events into g_old and the
+    first step (``given_step`` if > 0, else :func:`_hinit` for ``order``).
+    Returns (ok, h, rhs evaluations); ok is False if y or f(t, y) is not finite."""
+    rhs(t, y, shared, run, k[0])
+    nfev = 1
+    finite = True
+    for i in range(y.size):
+        finite = finite and math.isfinite(y[i]) and math.isfinite(k[0, i])
+    if not finite:
+        return False, 0.0, nfev
+    if g_old.size > 0:
+        events(t, y, shared, run, g_old)
+    if given_step > 0.0:
+        h = d * min(given_step, hmax)
+    else:
+        h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1], order)
+        nfev += 1
+    return True, h, nfev
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def before_trial(t, h, t_end, d, n_trials, max_steps):
+    """(status, h, last) before a trial step from t: status -1 (max_steps
+    trials made) or -2 (h too small or not finite) to stop, else 0, with h cut
+    to end at t_end (``last``) where t + 1.01 h would pass it."""
+    if n_trials >= max_steps:
+        return -1, h, False
+    if 0.1 * abs(h) <= abs(t) * EPS or not math.isfinite(h):
+        return -2, h, False
+    if (t + 1.01 * h - t_end) * d > 0.0:
+        return 0, t_end - t, True
+    return 0, h, False
+
+
+def make_after_trial(safe, fac_min, fac_max, beta, expo1):
+    """``after_trial(err, h, facold) -> (accepted, h, h_new)`` for an
+    integrator's step control (safety, factor limits, PI exponents): a
+    rejected trial gives the h of the next one (a non-finite one the smallest
+    factor), an accepted one the proposed next step h_new (before
+    :func:`next_step`'s limits); facold is the last accepted step's norm."""
+
+    @nb.njit(cache=True, error_model="numpy", inline="always")
+    def after_trial(err, h, facold):
+        if not math.isfinite(err):  # non-finite trial state: shrink hard
+            return False, h * fac_min, h
+        fac11 = err ** expo1
+        if err > 1.0:
+            return False, h / min(1.0 / fac_min, fac11 / safe), h
+        fac = max(1.0 / fac_max, min(1.0 / fac_min, fac11 / facold ** beta / safe))
+        return True, h, h / fac
+
+    return after_trial
+
+
+_after_trial = make_after_trial(SAFE, FAC_MIN, FAC_MAX, BETA, EXPO1)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def next_step(h, h_new, reject, d, hmax):
+    """The step after an accepted one: h_new, no larger than h right after a
+    rejection, and at most hmax (d = +-1: the direction)."""
+    if reject:
+        h_new = d * min(abs(h_new), abs(h))
+    return d * min(abs(h_new), hmax)
+
+
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+def _error_norm(y, ynew, k, h, atol_v, rtol_v):
+    """The RMS norm of the embedded error estimate of the trial (t, y) ->
+    ynew; infinite where ynew or the last stage is not finite."""
+    n = y.size
+    err = 0.0
+    for i in range(n):
+        sk = atol_v[i] + rtol_v[i] * max(abs(y[i]), abs(ynew[i]))
+        ei = h * (E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i]
+                  + E6 * k[5, i] + E7 * k[6, i])
+        if ei != 0.0:  # (atol = 0 and a component identically 0: 0/0)
+            err += (ei / sk) ** 2
+        if not (math.isfinite(ynew[i]) and math.isfinite(k[6, i])):
+            err = np.inf
+    return math.sqrt(err / n)
+
+
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
 def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal,
               max_steps, event_tol, first_step):
     """Adaptive dopri5 from (t0, y0) to t_end; see the module docstring.
@@ -408,21 +571,11 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
     """
     n = y0.size
     ne = terminal.size
-    ns = sample_times.size
     atol_v = _as_vector(atol, n)
     rtol_v = _as_vector(rtol, n)
-    samples = np.full((ns, n), np.nan)
+    samples = np.full((sample_times.size, n), np.nan)
     y = y0.copy()
-    ynew = np.empty(n)
-    ytmp = np.empty(n)
-    k = np.empty((7, n))
-    rc = np.empty((5, n))
-    g_old = np.empty(ne)
-    g_new = np.empty(ne)
-    gtmp = np.empty(ne)
-    fired_j = np.empty(ne, np.int64)
-    fired_s = np.empty(ne, np.int64)
-    fired_t = np.empty(ne)
+    ynew, ytmp, k, rc, g_old, g_new, gtmp, fired_j, fired_s, fired_t = _scratch(n, ne)
     n_logged = ne - ne  # (not a literal 0: literals would specialise _resize once more)
     ev_index, ev_dir, ev_time, ev_state = _resize(np.empty(0, np.int64), np.empty(0, np.int64),
                                                   np.empty(0), np.empty((0, n)), n_logged, 16 + n_logged)
@@ -434,85 +587,40 @@ def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol,
     d = 1.0 if t_end >= t0 else -1.0
     hmax = abs(t_end - t0)
     t = t0
-    isamp = 0
-    while isamp < ns and (sample_times[isamp] - t0) * d <= 0.0:
-        _copy(samples[isamp], y)
-        isamp += 1
-
+    isamp = initial_samples(y, t0, d, sample_times, samples)
     if hmax > 0.0:
-        rhs(t, y, shared, run, k[0])
-        nfev += 1
-        finite = True
-        for i in range(n):
-            finite = finite and math.isfinite(y[i]) and math.isfinite(k[0, i])
-        if not finite:
-            status = -2
-        else:
-            if ne > 0:
-                events(t, y, shared, run, g_old)
-            if first_step > 0.0:
-                h = d * min(first_step, hmax)
-            else:
-                h = _hinit(rhs, t, y, d, k[0], hmax, atol_v, rtol_v, shared, run, ynew, k[1], 5.0)
-                nfev += 1
-            facold = 1e-4
-            reject = False
-            while True:
-                if n_steps + n_rej >= max_steps:
-                    status = -1
-                    break
-                if 0.1 * abs(h) <= abs(t) * EPS or not math.isfinite(h):
-                    status = -2
-                    break
-                last = False
-                if (t + 1.01 * h - t_end) * d > 0.0:
-                    h = t_end - t
-                    last = True
-                _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
-                nfev += 6
-                err = 0.0
-                for i in range(n):
-                    sk = atol_v[i] + rtol_v[i] * max(abs(y[i]), abs(ynew[i]))
-                    ei = h * (E1 * k[0, i] + E3 * k[2, i] + E4 * k[3, i] + E5 * k[4, i]
-                              + E6 * k[5, i] + E7 * k[6, i])
-                    if ei != 0.0:  # (atol = 0 and a component identically 0: 0/0)
-                        err += (ei / sk) ** 2
-                    if not (math.isfinite(ynew[i]) and math.isfinite(k[6, i])):
-                        err = np.inf
-                err = math.sqrt(err / n)
-                if not math.isfinite(err):  # non-finite trial state: shrink hard
-                    n_rej += 1
-                    reject = True
-                    h *= FAC_MIN
-                    continue
-                fac11 = err ** EXPO1
-                fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac11 / facold ** BETA / SAFE))
-                hnew = h / fac
-                if err > 1.0:
-                    n_rej += 1
-                    reject = True
-                    h = h / min(1.0 / FAC_MIN, fac11 / SAFE)
-                    continue
+        ok, h, nfev = start_run(rhs, events, t, y, d, hmax, first_step, atol_v, rtol_v, shared, run, k,
+                                 ynew, g_old, 5.0)
+        status = 0 if ok else -2
+        facold = 1e-4
+        reject = False
+        while ok:
+            status, h, last = before_trial(t, h, t_end, d, n_steps + n_rej, max_steps)
+            if status != 0:
+                break
+            _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
+            nfev += 6
+            err = _error_norm(y, ynew, k, h, atol_v, rtol_v)
+            accepted, h, hnew = _after_trial(err, h, facold)
+            if not accepted:
+                n_rej += 1
+                reject = True
+                continue
 
-                # Accepted step: events, samples, then advance.
-                facold = max(err, 1e-4)
-                n_steps += 1
-                t_new = t_end if last else t + h
-                stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
-                    rhs, events, t, t_new, h, d, y, ynew, k, 6, rc, shared,
-                    run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
-                    sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
-                nfev += nd
-                if stop:
-                    status = 1
-                    break
-                if last:
-                    status = 0
-                    break
-                if reject:
-                    hnew = d * min(abs(hnew), abs(h))
-                reject = False
-                h = d * min(abs(hnew), hmax)
+            # Accepted step: events, samples, then advance.
+            facold = max(err, 1e-4)
+            n_steps += 1
+            t_new = t_end if last else t + h
+            stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
+                rhs, events, t, t_new, h, d, y, ynew, k, 6, rc, shared,
+                run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
+                sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
+            nfev += nd
+            if stop or last:
+                status = 1 if stop else 0
+                break
+            h = next_step(h, hnew, reject, d, hmax)
+            reject = False
     ev_index, ev_dir, ev_time, ev_state = _resize(ev_index, ev_dir, ev_time, ev_state, n_logged,
                                                   n_logged)
     return (samples, isamp, status, t, y, ev_index, ev_dir, ev_time, ev_state, n_logged, n_steps,

@@ -135,6 +135,59 @@ def _drift(rhs, t, y, shared, run, xi, out):
 _STEPPERS: dict = {}
 
 
+@nb.njit(inline="always")
+def _heun_step(rhs, t, h, k, y, xi, xi_new, f0, f1, pred, ynew, heading_std, ou_decay, ou_kick, normals, shared,
+               run):
+    """Step k of the stochastic Heun scheme (module docstring): the OU speed
+    factors into xi_new, the trial state into ynew."""
+    n = xi.shape[0]
+    _drift(rhs, t, y, shared, run, xi, f0)
+    for i in range(n):
+        xi_new[i] = ou_decay[i] * xi[i] + ou_kick[i] * normals[k, n + i]
+    for j in range(y.shape[0]):
+        pred[j] = y[j] + h * f0[j]
+    for i in range(n):
+        pred[3 * i + 2] += heading_std[i] * normals[k, i]
+    _drift(rhs, t + h, pred, shared, run, xi_new, f1)
+    for j in range(y.shape[0]):
+        ynew[j] = y[j] + 0.5 * h * (f0[j] + f1[j])
+    for i in range(n):
+        ynew[3 * i + 2] += heading_std[i] * normals[k, i]
+
+
+@nb.njit(inline="always")
+def _log_crossings(t, h, y, ynew, g0, g1, terminal, ev_index, ev_dir, ev_time, ev_rows):
+    """Log every event that changes sign over the step, located by linear
+    interpolation; returns the fraction of the step at the first terminal
+    one (2.0: none)."""
+    stop_at = 2.0
+    for e in range(g0.shape[0]):
+        rising = g0[e] < 0.0 <= g1[e]
+        falling = g0[e] > 0.0 >= g1[e]
+        if rising or falling:
+            theta = g0[e] / (g0[e] - g1[e])
+            ev_index.append(e)
+            ev_dir.append(1 if rising else -1)
+            ev_time.append(t + theta * h)
+            ev_rows.append(y + theta * (ynew - y))
+            if terminal[e]:
+                stop_at = min(stop_at, theta)
+    return stop_at
+
+
+@nb.njit(inline="always")
+def _event_log(ev_index, ev_dir, ev_time, ev_rows, dim):
+    """The event log's lists as arrays: index, direction, time, state (m, dim)."""
+    m = len(ev_index)
+    idx = np.empty(m, np.int64)
+    dirs = np.empty(m, np.int64)
+    tev = np.empty(m)
+    sev = np.empty((m, dim))
+    for q in range(m):
+        idx[q], dirs[q], tev[q], sev[q] = ev_index[q], ev_dir[q], ev_time[q], ev_rows[q]
+    return idx, dirs, tev, sev
+
+
 def stepper(rhs):
     """The compiled fixed-step integrator for a right-hand side (cached per rhs).
 
@@ -157,10 +210,7 @@ def stepper(rhs):
         y = y0.copy()
         xi = xi0.copy()
         xi_new = np.empty(n)
-        f0 = np.empty(dim)
-        f1 = np.empty(dim)
-        pred = np.empty(dim)
-        ynew = np.empty(dim)
+        f0, f1, pred, ynew = np.empty(dim), np.empty(dim), np.empty(dim), np.empty(dim)
         g0 = np.empty(n_events)
         g1 = np.empty(n_events)
         ev_index, ev_dir, ev_time, ev_rows = [0], [0], [0.0], [y0.copy()]
@@ -174,32 +224,11 @@ def stepper(rhs):
         status = 0
         steps = 0
         for k in range(normals.shape[0]):
-            _drift(rhs, t, y, shared, run, xi, f0)
-            for i in range(n):
-                xi_new[i] = ou_decay[i] * xi[i] + ou_kick[i] * normals[k, n + i]
-            for j in range(dim):
-                pred[j] = y[j] + h * f0[j]
-            for i in range(n):
-                pred[3 * i + 2] += heading_std[i] * normals[k, i]
-            _drift(rhs, t + h, pred, shared, run, xi_new, f1)
-            for j in range(dim):
-                ynew[j] = y[j] + 0.5 * h * (f0[j] + f1[j])
-            for i in range(n):
-                ynew[3 * i + 2] += heading_std[i] * normals[k, i]
+            _heun_step(rhs, t, h, k, y, xi, xi_new, f0, f1, pred, ynew, heading_std, ou_decay, ou_kick, normals,
+                       shared, run)
             steps += 1
             system_events(t + h, ynew, shared, run, g1)
-            stop_at = 2.0
-            for e in range(n_events):
-                rising = g0[e] < 0.0 <= g1[e]
-                falling = g0[e] > 0.0 >= g1[e]
-                if rising or falling:
-                    theta = g0[e] / (g0[e] - g1[e])
-                    ev_index.append(e)
-                    ev_dir.append(1 if rising else -1)
-                    ev_time.append(t + theta * h)
-                    ev_rows.append(y + theta * (ynew - y))
-                    if terminal[e]:
-                        stop_at = min(stop_at, theta)
+            stop_at = _log_crossings(t, h, y, ynew, g0, g1, terminal, ev_index, ev_dir, ev_time, ev_rows)
             t_next = t + h if stop_at > 1.0 else t + stop_at * h
             while isamp < times.shape[0] and times[isamp] <= t_next + 1e-12 * h:
                 theta = (times[isamp] - t) / h
@@ -214,13 +243,7 @@ def stepper(rhs):
             xi[:] = xi_new
             g0[:] = g1
             t = t0 + (k + 1) * h
-        m = len(ev_index)
-        idx = np.empty(m, np.int64)
-        dirs = np.empty(m, np.int64)
-        tev = np.empty(m)
-        sev = np.empty((m, dim))
-        for q in range(m):
-            idx[q], dirs[q], tev[q], sev[q] = ev_index[q], ev_dir[q], ev_time[q], ev_rows[q]
+        idx, dirs, tev, sev = _event_log(ev_index, ev_dir, ev_time, ev_rows, dim)
         return samples, isamp, status, t, y, idx, dirs, tev, sev, steps
 
     _STEPPERS[rhs] = integrate
