@@ -47,9 +47,8 @@ import numba as nb
 import numpy as np
 
 from . import dopri as _dopri
-from .dopri import (_INLINE, RESULT_FIELDS, STATUS, Solution, _as_vector, _copy, _hinit, _resize, before_trial,
-                    initial_samples, make_accept_step, make_after_trial, make_batch, make_solve,
-                    next_step, no_events, start_run)
+from .dopri import (_INLINE, RESULT_FIELDS, STATUS, Solution, _copy, before_trial, make_accept_step,
+                    make_after_trial, make_batch, make_integrate, make_solve, next_step, no_events)
 
 __all__ = ["RESULT_FIELDS", "STATUS", "Solution", "integrate", "integrate_batch",
            "integrate_fixed", "no_events", "solve"]
@@ -356,74 +355,21 @@ after_trial = make_after_trial(SAFE, FAC_MIN, FAC_MAX, BETA, EXPO1)
 
 
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
-def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal,
-              max_steps, event_tol, first_step):
-    """Adaptive DOP853 from (t0, y0) to t_end; see the module docstring and dopri's.
+def _trial_error(rhs, t, y, ynew, k, h, atol_v, rtol_v, shared, run):
+    """DOP853's error norm of a trial, and the FSAL stage f(t + h, ynew) where
+    the trial passes (it must be finite too): (err, extra rhs evaluations)."""
+    err = _error_norm(y, ynew, k, h, atol_v, rtol_v)
+    if not err <= 1.0:  # (a NaN norm too, as a rejection)
+        return err, 0
+    rhs(t + h, ynew, shared, run, k[N_STAGES])
+    for i in range(y.size):
+        if not math.isfinite(k[N_STAGES, i]):
+            err = np.inf
+    return err, 1
 
-    rtol, atol: scalars or arrays of length n. first_step <= 0: automatic.
-    """
-    n = y0.size
-    ne = terminal.size
-    atol_v = _as_vector(atol, n)
-    rtol_v = _as_vector(rtol, n)
-    samples = np.full((sample_times.size, n), np.nan)
-    y = y0.copy()
-    ynew, ytmp, k, rc, g_old, g_new, gtmp, fired_j, fired_s, fired_t = scratch(n, ne)
-    n_logged = ne - ne  # (not a literal 0: literals would specialise _resize once more)
-    ev_index, ev_dir, ev_time, ev_state = _resize(np.empty(0, np.int64), np.empty(0, np.int64),
-                                                  np.empty(0), np.empty((0, n)), n_logged, 16 + n_logged)
-    n_steps = 0
-    n_rej = 0
-    nfev = 0
-    status = 0
 
-    d = 1.0 if t_end >= t0 else -1.0
-    hmax = abs(t_end - t0)
-    t = t0
-    isamp = initial_samples(y, t0, d, sample_times, samples)
-    if hmax > 0.0:
-        ok, h, nfev = start_run(rhs, events, t, y, d, hmax, first_step, atol_v, rtol_v, shared, run, k,
-                                 ynew, g_old, 8.0)
-        status = 0 if ok else -2
-        facold = 1e-4
-        reject = False
-        while ok:
-            status, h, last = before_trial(t, h, t_end, d, n_steps + n_rej, max_steps)
-            if status != 0:
-                break
-            _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
-            nfev += N_STAGES - 1
-            err = _error_norm(y, ynew, k, h, atol_v, rtol_v)
-            if err <= 1.0:  # FSAL stage, f(t + h, ynew): must be finite too
-                rhs(t + h, ynew, shared, run, k[N_STAGES])
-                nfev += 1
-                for i in range(n):
-                    if not math.isfinite(k[N_STAGES, i]):
-                        err = np.inf
-            accepted, h, hnew = after_trial(err, h, facold)
-            if not accepted:
-                n_rej += 1
-                reject = True
-                continue
-
-            # Accepted step: events, samples, then advance (dopri's code).
-            facold = max(err, 1e-4)
-            n_steps += 1
-            t_new = t_end if last else t + h
-            stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
-                rhs, events, t, t_new, h, d, y, ynew, k, N_STAGES, rc, shared,
-                run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
-                sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
-            nfev += nd
-            if stop or last:
-                status = 1 if stop else 0
-                break
-            h = next_step(h, hnew, reject, d, hmax)
-            reject = False
-    ev_index, ev_dir, ev_time, ev_state = _resize(ev_index, ev_dir, ev_time, ev_state, n_logged,
-                                                  n_logged)
-    return (samples, isamp, status, t, y, ev_index, ev_dir, ev_time, ev_state, n_logged, n_steps,
-            n_rej, nfev)
+integrate = make_integrate(scratch, _stages, _trial_error, after_trial, _accept_step, N_STAGES, N_STAGES - 1, 8.0)
+"""Adaptive DOP853 from (t0, y0) to t_end (dopri.make_integrate; module docstring)."""
 
 
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)

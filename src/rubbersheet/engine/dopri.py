@@ -563,68 +563,86 @@ def _error_norm(y, ynew, k, h, atol_v, rtol_v):
 
 
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
-def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal,
-              max_steps, event_tol, first_step):
-    """Adaptive dopri5 from (t0, y0) to t_end; see the module docstring.
+def _trial_error(rhs, t, y, ynew, k, h, atol_v, rtol_v, shared, run):
+    """DOPRI5's error norm of a trial and its extra rhs evaluations (none:
+    its last stage, f(t + h, ynew), is one of the stages)."""
+    return _error_norm(y, ynew, k, h, atol_v, rtol_v), 0
 
-    rtol, atol: scalars or arrays of length n. first_step <= 0: automatic.
-    """
-    n = y0.size
-    ne = terminal.size
-    atol_v = _as_vector(atol, n)
-    rtol_v = _as_vector(rtol, n)
-    samples = np.full((sample_times.size, n), np.nan)
-    y = y0.copy()
-    ynew, ytmp, k, rc, g_old, g_new, gtmp, fired_j, fired_s, fired_t = _scratch(n, ne)
-    n_logged = ne - ne  # (not a literal 0: literals would specialise _resize once more)
-    ev_index, ev_dir, ev_time, ev_state = _resize(np.empty(0, np.int64), np.empty(0, np.int64),
-                                                  np.empty(0), np.empty((0, n)), n_logged, 16 + n_logged)
-    n_steps = 0
-    n_rej = 0
-    nfev = 0
-    status = 0
 
-    d = 1.0 if t_end >= t0 else -1.0
-    hmax = abs(t_end - t0)
-    t = t0
-    isamp = initial_samples(y, t0, d, sample_times, samples)
-    if hmax > 0.0:
-        ok, h, nfev = start_run(rhs, events, t, y, d, hmax, first_step, atol_v, rtol_v, shared, run, k,
-                                 ynew, g_old, 5.0)
-        status = 0 if ok else -2
-        facold = 1e-4
-        reject = False
-        while ok:
-            status, h, last = before_trial(t, h, t_end, d, n_steps + n_rej, max_steps)
-            if status != 0:
-                break
-            _stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
-            nfev += 6
-            err = _error_norm(y, ynew, k, h, atol_v, rtol_v)
-            accepted, h, hnew = _after_trial(err, h, facold)
-            if not accepted:
-                n_rej += 1
-                reject = True
-                continue
+def make_integrate(scratch, stages, trial_error, after_trial, accept_step, fsal, n_stage_evals, order):
+    """The adaptive integrator of an embedded Runge-Kutta pair (DOPRI5 here,
+    DOP853 in engine.dop853), from its pieces: ``scratch(n, ne)`` its work
+    arrays, ``stages`` a trial step (``n_stage_evals`` rhs evaluations),
+    ``trial_error(rhs, t, y, ynew, k, h, atol_v, rtol_v, shared, run) ->
+    (err, extra rhs evaluations)``, its step control ``after_trial``, its
+    ``accept_step`` (:func:`make_accept_step`) with ``k[fsal]`` = f(t + h,
+    ynew), and its ``order`` for the first step's estimate."""
 
-            # Accepted step: events, samples, then advance.
-            facold = max(err, 1e-4)
-            n_steps += 1
-            t_new = t_end if last else t + h
-            stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = _accept_step(
-                rhs, events, t, t_new, h, d, y, ynew, k, 6, rc, shared,
-                run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
-                sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
-            nfev += nd
-            if stop or last:
-                status = 1 if stop else 0
-                break
-            h = next_step(h, hnew, reject, d, hmax)
+    @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+    def integrate(rhs, events, y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal,
+                  max_steps, event_tol, first_step):
+        """Adaptive integration from (t0, y0) to t_end (module docstring):
+        rtol, atol scalars or arrays of length n; first_step <= 0: automatic."""
+        n = y0.size
+        ne = terminal.size
+        atol_v = _as_vector(atol, n)
+        rtol_v = _as_vector(rtol, n)
+        samples = np.full((sample_times.size, n), np.nan)
+        y = y0.copy()
+        ynew, ytmp, k, rc, g_old, g_new, gtmp, fired_j, fired_s, fired_t = scratch(n, ne)
+        n_logged = ne - ne  # (not a literal 0: literals would specialise _resize once more)
+        ev_index, ev_dir, ev_time, ev_state = _resize(np.empty(0, np.int64), np.empty(0, np.int64),
+                                                      np.empty(0), np.empty((0, n)), n_logged, 16 + n_logged)
+        n_steps = 0
+        n_rej = 0
+        nfev = 0
+        status = 0
+        d = 1.0 if t_end >= t0 else -1.0
+        hmax = abs(t_end - t0)
+        t = t0
+        isamp = initial_samples(y, t0, d, sample_times, samples)
+        if hmax > 0.0:
+            ok, h, nfev = start_run(rhs, events, t, y, d, hmax, first_step, atol_v, rtol_v, shared, run, k,
+                                    ynew, g_old, order)
+            status = 0 if ok else -2
+            facold = 1e-4
             reject = False
-    ev_index, ev_dir, ev_time, ev_state = _resize(ev_index, ev_dir, ev_time, ev_state, n_logged,
-                                                  n_logged)
-    return (samples, isamp, status, t, y, ev_index, ev_dir, ev_time, ev_state, n_logged, n_steps,
-            n_rej, nfev)
+            while ok:
+                status, h, last = before_trial(t, h, t_end, d, n_steps + n_rej, max_steps)
+                if status != 0:
+                    break
+                stages(rhs, t, y, h, k, shared, run, ytmp, ynew)
+                err, extra = trial_error(rhs, t, y, ynew, k, h, atol_v, rtol_v, shared, run)
+                nfev += n_stage_evals + extra
+                accepted, h, hnew = after_trial(err, h, facold)
+                if not accepted:
+                    n_rej += 1
+                    reject = True
+                    continue
+                # accepted: events, samples, then advance
+                facold = max(err, 1e-4)
+                n_steps += 1
+                t_new = t_end if last else t + h
+                stop, t, isamp, n_logged, nd, ev_index, ev_dir, ev_time, ev_state = accept_step(
+                    rhs, events, t, t_new, h, d, y, ynew, k, fsal, rc, shared,
+                    run, ytmp, g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal, event_tol,
+                    sample_times, samples, isamp, ev_index, ev_dir, ev_time, ev_state, n_logged)
+                nfev += nd
+                if stop or last:
+                    status = 1 if stop else 0
+                    break
+                h = next_step(h, hnew, reject, d, hmax)
+                reject = False
+        ev_index, ev_dir, ev_time, ev_state = _resize(ev_index, ev_dir, ev_time, ev_state, n_logged,
+                                                      n_logged)
+        return (samples, isamp, status, t, y, ev_index, ev_dir, ev_time, ev_state, n_logged, n_steps,
+                n_rej, nfev)
+
+    return integrate
+
+
+integrate = make_integrate(_scratch, _stages, _trial_error, _after_trial, _accept_step, 6, 6, 5.0)
+"""Adaptive dopri5 from (t0, y0) to t_end (module docstring)."""
 
 
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
