@@ -14,6 +14,7 @@ import dataclasses
 import re
 
 from ..physics.membrane import SLOPE_MODELS, Membrane
+from ..physics.speed import BUILTIN_LAWS
 from ..physics.vehicle import PAPER_COMPLIANCE, VEHICLE_PRESETS, Vehicle
 
 
@@ -128,10 +129,14 @@ MODELS["motor-rigid-imu"] = dataclasses.replace(
 
 
 def _reads_tilt(table: str) -> bool:
-    """Whether a scenario's table is a vehicle's controller that reads the tilt."""
+    """Whether a scenario's table is a vehicle's controller whose built-in law
+    reads the tilt (physics.speed.BUILTIN_LAWS)."""
     header = table.split("\n", 1)[0]
     kind = re.search(r'(?m)^kind = "([^"]+)"$', table)
-    return header.endswith(".controller]") and kind is not None and kind.group(1) != "constant"
+    return header.endswith(".controller]") and kind is not None and _LAW_READS_TILT.get(kind.group(1), False)
+
+
+_LAW_READS_TILT = {name: reads for name, _, reads in BUILTIN_LAWS}
 
 
 def _toml(value) -> str:
