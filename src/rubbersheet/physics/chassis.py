@@ -58,6 +58,14 @@ def contact_radius(load: float, curvature_radius: float, tension: float) -> floa
     return min(math.sqrt(load * curvature_radius / (2 * math.pi * tension)), curvature_radius)
 
 
+def level_loads(weight: float, com_offset: float, wheelbase: float) -> tuple:
+    """(caster, each wheel) loads (N) of a car of weight ``weight`` (N) on the
+    level, its centre of mass ``com_offset`` (m) ahead of the axle and the
+    caster ``wheelbase`` (m) ahead of it: moments about the axle."""
+    caster = weight * com_offset / wheelbase
+    return caster, (weight - caster) / 2
+
+
 def membrane_tension(membrane: Membrane) -> float:
     """T = sigma g lam (N/m): ``Laplacian Z = sigma g / T = 1 / lam`` (paper S8.1)."""
     return membrane.areal_density * GRAVITY * membrane.lam
@@ -130,8 +138,7 @@ class Chassis:
         if max(roll_gain, pitch_gain) >= 1:
             raise ValueError(f"com_height = {h!r} is not allowed for this car: it tips over on the soft sheet "
                              f"(tipping gains {roll_gain:.3g}, {pitch_gain:.3g}; each must be < 1)")
-        caster = weight * vehicle.com_offset / lf
-        wheel = (weight - caster) / 2
+        caster, wheel = level_loads(weight, vehicle.com_offset, lf)
         level = (caster * math.log(ac / diagonal) + wheel * math.log(diagonal**2 / (aw * lw))) / (
             2 * math.pi * self.tension * lf)
         return roll_gain, pitch_gain, level
@@ -157,9 +164,7 @@ def paper_chassis(name: str, membrane: Membrane) -> Chassis:
     track = 0.06 * (1.0 if name == "paper-heavy" else 0.75)
     ball = 3 / 16 * INCH
     wheelbase = vehicle.com_offset + vehicle.radius - ball
-    weight = vehicle.mass * GRAVITY
-    caster_load = weight * vehicle.com_offset / wheelbase
-    wheel_load = (weight - caster_load) / 2
+    caster_load, wheel_load = level_loads(vehicle.mass * GRAVITY, vehicle.com_offset, wheelbase)
     tension = membrane_tension(membrane)
     return Chassis(track=track, wheelbase=wheelbase, com_height=wheel_radius,
                    wheel_contact=contact_radius(wheel_load, wheel_radius, tension),
