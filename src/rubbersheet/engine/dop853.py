@@ -249,7 +249,6 @@ for _arr in (C, A, B, E5, BHH, E3, D):
 
 SAFE, FAC_MIN, FAC_MAX, BETA = 0.9, 0.333, 6.0, 0.0
 EXPO1 = 1.0 / 8.0 - 0.2 * BETA
-EPS = 2.220446049250313e-16
 
 
 @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
