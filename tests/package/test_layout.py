@@ -100,6 +100,19 @@ def test_import_graph_has_no_circles():
             visit(node, [node])
 
 
+MAX_FUNCTION_LINES = 80  # docs/architecture.md, Conventions
+
+
+def test_no_function_is_longer_than_80_lines():
+    long = []
+    for path in ALL_FILES:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.append(f"{module_name(path)}.{node.name}: {lines} lines")
+    assert long == []
+
 def test_command_modules_do_not_import_the_app():
     for path in (PACKAGE / "cli").glob("*.py"):
         if path.name != "__init__.py":

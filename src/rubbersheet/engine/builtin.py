@@ -20,7 +20,9 @@ them (``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
 The grid's batch entry points call their one-run entry point for each run in
 a ``prange`` (:func:`rubbersheet.engine.dopri.runs_loop`), so they compile
 none of the integrator again; DOP853 on the membrane runs in lanes
-(:mod:`.lanes`), DOPRI5 inlines the integrator into its ``prange``.
+(:mod:`.lanes`, through three closures made here for the membrane's
+right-hand sides: numba caches a closure over compiled functions, keyed by
+them), DOPRI5 inlines the integrator into its ``prange``.
 
 ``shared = (field data, bounds, groups, n_groups, speed kind)``: the layout of
 engine.simulate with the kind appended. A new field kind is a type of field
@@ -270,12 +272,18 @@ def dopri_grid_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, ter
                            terminal, max_steps, event_tol, first_step)
 
 
+# the lanes' closures for the membrane's right-hand sides (engine.lanes)
+_start_membrane_lane = lanes.make_start_lane(membrane_rhs, system_events)
+_membrane_lane_steps = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events)
+_accept_membrane_lanes = lanes.make_accept_handed_over(membrane_rhs, system_events)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def dop853_membrane_lanes(lo, hi, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
                           event_tol, first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st):
     """:func:`rubbersheet.engine.lanes.integrate_lanes` of :func:`membrane_rhs`
     (runs lo..hi-1 of a batch of lone vehicles)."""
-    lanes.integrate_lanes(membrane_rhs, membrane_lane_rhs, system_events, lane_system_events, lo, hi, y0s,
+    lanes.integrate_lanes(_start_membrane_lane, _membrane_lane_steps, _accept_membrane_lanes, lo, hi, y0s,
                           t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
                           first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st)
 

@@ -18,19 +18,34 @@ that lane alone, to the one-run code (``dop853._accept_step``: dense output,
 root finding, the event log and the samples); so are the start of a run
 (``HINIT``) and the events at its first point.
 
-The caller supplies, as compile-time arguments (numba then caches the entry
-point that names them, engine.builtin):
+The work is in three closures, each compiled once and called by
+:func:`integrate_lanes` (engine.builtin makes them, and numba caches them
+with the entry point that names them):
 
-* ``rhs(t, y, shared, run, dydt)`` and ``events(t, y, shared, run, out)``:
-  the one-run right-hand side and events, as for dop853.integrate;
-* ``lane_rhs(t, y, shared, params, columns, dydt, scratch)``: the same
-  right-hand side for all lanes at once, t (nl,), y and dydt (n, nl),
-  ``params`` the lanes' parameter rows one after another (nl * NP),
-  ``columns`` the same as (NP, nl), ``scratch`` (3, nl);
-* ``lane_events(y, shared, columns, out)``: the events of all lanes, out (ne, nl).
+* ``make_start_lane(rhs, events)``: a run's start in a lane;
+* ``make_lane_steps(lane_rhs, lane_events)``: the trial steps of all lanes
+  and their step control, until a lane needs the caller (its step handed
+  over or its run ended); it allocates nothing and runs without numba's
+  reference counting;
+* ``make_accept_handed_over(rhs, events)``: the handed-over steps;
+
+with ``rhs(t, y, shared, run, dydt)`` and ``events(t, y, shared, run, out)``
+the one-run right-hand side and events, as for dop853.integrate;
+``lane_rhs(t, y, shared, params, columns, dydt, scratch)`` the same
+right-hand side for all lanes at once, t (nl,), y and dydt (n, nl),
+``params`` the lanes' parameter rows one after another (nl * NP),
+``columns`` the same as (NP, nl), ``scratch`` (3, nl); and
+``lane_events(y, shared, columns, out)`` the events of all lanes, out (ne, nl).
+Each lane's scalars are columns of three small tables (``ints``, ``floats``,
+``flags``; their rows named below).
 
 Lanes whose run has ended compute on their last state until they are given a
 new one; their results are not used.
+
+Split so, the lanes compile in about 88 s instead of about 115 s and run
+4-7 % slower than the single function of 188 lines they replace (the
+whole pass inlined; docs/performance.md); every split measured, inlined or
+not, cost about as much.
 """
 
 from __future__ import annotations
@@ -123,208 +138,297 @@ def _sign_change(g_old, g_new, l):
     return False
 
 
+# Each lane's integers, floats and flags: one row each, a column a lane.
+N_STEPS, N_REJECTED, N_EVALS, N_LOGGED, ISAMP, RUN_OF, STATUS = range(7)
+T, H, H_NEW, FACOLD, T_STAGE, ERR, ERR5, ERR3 = range(8)
+ACTIVE, LAST, REJECT, FINITE, HANDED_OVER, ENDED = range(6)
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _finish(r, l, status, t, y, isamp, counts, logs, scal_i, t_final, y_final, ix, dr, tm, st):
-    """Store the results of run r from lane l (dopri._store's layout)."""
-    n_logged = counts[3, l]
+def _finish(l, status, t, y, ints, logs, scal_i, t_final, y_final, ix, dr, tm, st):
+    """Store the results of lane l's run (dopri._store's layout)."""
+    r = ints[RUN_OF, l]
+    n_logged = ints[N_LOGGED, l]
     for i in range(y.shape[0]):
         y_final[r, i] = y[i, l]
     t_final[r] = t
-    scal_i[r, 0] = isamp
+    scal_i[r, 0] = ints[ISAMP, l]
     scal_i[r, 1] = status
     scal_i[r, 2] = n_logged
-    scal_i[r, 3] = counts[0, l]
-    scal_i[r, 4] = counts[1, l]
-    scal_i[r, 5] = counts[2, l]
+    scal_i[r, 3] = ints[N_STEPS, l]
+    scal_i[r, 4] = ints[N_REJECTED, l]
+    scal_i[r, 5] = ints[N_EVALS, l]
     ix[r], dr[r], tm[r], st[r] = _resize(logs[0][l], logs[1][l], logs[2][l], logs[3][l], n_logged, n_logged)
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _end(l, status, flags, ints):
+    """Lane l's run has ended with this status (its results are stored by
+    :func:`integrate_lanes` before the lane takes another run)."""
+    flags[ACTIVE, l] = False
+    flags[ENDED, l] = True
+    ints[STATUS, l] = status
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _prepare_trial(l, t_end, d, max_steps, floats, flags, ints):
+    """dop853's before_trial for lane l's next trial step; a run it stops ends."""
+    status, floats[H, l], flags[LAST, l] = before_trial(floats[T, l], floats[H, l], t_end, d,
+                                                        ints[N_STEPS, l] + ints[N_REJECTED, l], max_steps)
+    if status != 0:
+        _end(l, status, flags, ints)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _close_step(l, t_end, d, hmax, max_steps, floats, flags, ints):
+    """After lane l's accepted step: its run ends at t_end, or it takes the
+    next step size (dop853's next_step, from H_NEW) and prepares the trial."""
+    if flags[LAST, l]:
+        _end(l, 0, flags, ints)
+        return
+    floats[H, l] = next_step(floats[H, l], floats[H_NEW, l], flags[REJECT, l], d, hmax)
+    flags[REJECT, l] = False
+    _prepare_trial(l, t_end, d, max_steps, floats, flags, ints)
+
+
+def make_start_lane(rhs, events):
+    """``start_lane``: a run's start in a lane, for this right-hand side and
+    these events (a closure, compiled once and called: inlined, it made the
+    lanes 4-5 % slower, docs/performance.md)."""
+
+    @nb.njit(cache=True, error_model="numpy")
+    def start_lane(l, r, y0s, t0, t_end, hmax, d, first_step, max_steps, shared, runs, sample_times, atol_v, rtol_v,
+                   samples, params, columns, y, y1, k, k1, ynew1, g_old, g_old1, floats, flags, ints, logs, empty_log):
+        """Load run r into lane l and take its first point as dop853.integrate
+        does (the samples at t0, the right-hand side, the events, HINIT,
+        before_trial); the lane runs, or its run ends there (0: an empty
+        interval, -2: a state or slope that is not finite)."""
+        n, ne, ns = y.shape[0], g_old.shape[0], sample_times.size
+        run = runs[r]
+        for q in range(NP):
+            params[NP * l + q] = run[q]
+            columns[q, l] = run[q]
+        for i in range(n):
+            y[i, l] = y0s[r, i]
+            y1[i] = y0s[r, i]
+        ints[:, l] = 0
+        ints[RUN_OF, l] = r
+        logs[0][l], logs[1][l], logs[2][l], logs[3][l] = _resize(empty_log[0], empty_log[1], empty_log[2],
+                                                                 empty_log[3], 0, 16)
+        while ints[ISAMP, l] < ns and (sample_times[ints[ISAMP, l]] - t0) * d <= 0.0:
+            for i in range(n):
+                samples[r, ints[ISAMP, l], i] = y1[i]
+            ints[ISAMP, l] += 1
+        floats[T, l] = t0
+        if hmax <= 0.0:
+            return _end(l, 0, flags, ints)
+        rhs(t0, y1, shared, run, k1[0])
+        ints[N_EVALS, l] = 1
+        for i in range(n):
+            if not (math.isfinite(y1[i]) and math.isfinite(k1[0, i])):
+                return _end(l, -2, flags, ints)
+        if ne > 0:
+            events(t0, y1, shared, run, g_old1)
+            for j in range(ne):
+                g_old[j, l] = g_old1[j]
+        if first_step > 0.0:
+            floats[H, l] = d * min(first_step, hmax)
+        else:
+            floats[H, l] = _hinit(rhs, t0, y1, d, k1[0], hmax, atol_v, rtol_v, shared, run, ynew1, k1[1], 8.0)
+            ints[N_EVALS, l] += 1
+        for i in range(n):
+            k[0, i, l] = k1[0, i]
+        floats[FACOLD, l] = 1e-4
+        flags[ACTIVE, l], flags[REJECT, l] = True, False
+        _prepare_trial(l, t_end, d, max_steps, floats, flags, ints)
+    return start_lane
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _trial_step(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat, k_flat, h_flat,
+                acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v):
+    """One trial step of every lane (dop853's stages, error norm, FSAL stage
+    and the events at the step's end), into ynew, k, the ERR row and g_new
+    (``*_flat``: y, ynew, ytmp and k flat over component and lane)."""
+    n, nl = y.shape
+    t, h, t_stage = floats[T], floats[H], floats[T_STAGE]
+    for i in range(n):
+        for l in range(nl):
+            h_flat[i * nl + l] = h[l]
+    for s in range(1, N_STAGES):
+        _combine(y_flat, k_flat, A[s, :s], h_flat, acc5, ytmp_flat)
+        for l in range(nl):
+            t_stage[l] = t[l] + C[s] * h[l]
+        lane_rhs(t_stage, ytmp, shared, params, columns, k[s], rhs_scratch)
+    _combine(y_flat, k_flat, B, h_flat, acc5, ynew_flat)
+    _error_norms(y, ynew, k_flat, h, atol_v, rtol_v, acc5, acc3, floats[ERR5], floats[ERR3], flags[FINITE],
+                 floats[ERR])
+    for l in range(nl):
+        t_stage[l] = t[l] + h[l]
+    lane_rhs(t_stage, ynew, shared, params, columns, k[N_STAGES], rhs_scratch)  # FSAL, all lanes
+    if g_new.shape[0] > 0:
+        lane_events(ynew, shared, columns, g_new)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _step_control(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, g_new, sample_times):
+    """Accept or reject every running lane's trial step (dop853's step
+    control). An accepted step in which a sample falls or an event function
+    changes sign is flagged HANDED_OVER, its next size in H_NEW (for
+    ``accept_handed_over``); any other step advances the lane, or not, and
+    prepares its next trial."""
+    for l in range(y.shape[1]):
+        flags[HANDED_OVER, l] = False
+        if not flags[ACTIVE, l]:
+            continue
+        ints[N_EVALS, l] += N_STAGES - 1
+        e = floats[ERR, l]
+        if e <= 1.0:  # the FSAL stage counts, and must be finite, only here
+            ints[N_EVALS, l] += 1
+            for i in range(y.shape[0]):
+                if not math.isfinite(k[N_STAGES, i, l]):
+                    e = np.inf
+        accepted, floats[H, l], floats[H_NEW, l] = after_trial(e, floats[H, l], floats[FACOLD, l])
+        if not accepted:
+            ints[N_REJECTED, l] += 1
+            flags[REJECT, l] = True
+            _prepare_trial(l, t_end, d, max_steps, floats, flags, ints)
+            continue
+        floats[FACOLD, l] = max(e, 1e-4)
+        ints[N_STEPS, l] += 1
+        t_new = t_end if flags[LAST, l] else floats[T, l] + floats[H, l]
+        i_sample = ints[ISAMP, l]
+        if (i_sample < sample_times.size and (sample_times[i_sample] - t_new) * d <= 0.0) or (
+                g_old.shape[0] > 0 and _sign_change(g_old, g_new, l)):
+            flags[HANDED_OVER, l] = True
+            continue
+        floats[T, l] = t_new
+        for i in range(y.shape[0]):
+            y[i, l] = ynew[i, l]
+            k[0, i, l] = k[N_STAGES, i, l]
+        for j in range(g_old.shape[0]):
+            g_old[j, l] = g_new[j, l]
+        _close_step(l, t_end, d, hmax, max_steps, floats, flags, ints)
+
+
+def make_lane_steps(lane_rhs, lane_events):
+    """``lane_steps``: trial steps of every lane and their step control, for
+    this right-hand side and these events of the lanes, until a lane needs
+    the caller (a closure compiled once and called, without numba's
+    reference counting: it allocates nothing)."""
+
+    @nb.njit(cache=True, error_model="numpy", _nrt=False)
+    def lane_steps(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
+                   k_flat, h_flat, acc5, acc3, g_old, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v,
+                   sample_times):
+        """Step until a lane's step is HANDED_OVER, a run has ENDED or no lane runs."""
+        while True:
+            _trial_step(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
+                        k_flat, h_flat, acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v)
+            _step_control(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, g_new, sample_times)
+            for l in range(y.shape[1]):
+                if flags[HANDED_OVER, l] or flags[ENDED, l]:
+                    return
+            running = False
+            for l in range(y.shape[1]):
+                running |= flags[ACTIVE, l]
+            if not running:
+                return
+    return lane_steps
+
+
+def make_accept_handed_over(rhs, events):
+    """``accept_handed_over``: the lanes' accepted steps that were handed
+    over, each through the one-run code, for this right-hand side and these
+    events (a closure, compiled once and called)."""
+
+    @nb.njit(cache=True, error_model="numpy")
+    def accept_handed_over(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, shared, runs, terminal,
+                           event_tol, sample_times, samples, logs, y1, ynew1, k1, rc1, ytmp1, g_old1, g_new1, gtmp1,
+                           fired_j, fired_s, fired_t):
+        """Each HANDED_OVER lane's step through dop853._accept_step (dense
+        output, root finding, the event log, the samples), the lane updated
+        from it: a terminal event ends the run, otherwise the step closes."""
+        n, ne = y.shape[0], g_old.shape[0]
+        for l in range(y.shape[1]):
+            if not flags[HANDED_OVER, l]:
+                continue
+            r = ints[RUN_OF, l]
+            for i in range(n):
+                y1[i] = y[i, l]
+                ynew1[i] = ynew[i, l]
+                for j in range(N_STAGES + 1):
+                    k1[j, i] = k[j, i, l]
+            for j in range(ne):
+                g_old1[j] = g_old[j, l]
+            t_new = t_end if flags[LAST, l] else floats[T, l] + floats[H, l]
+            (stop, floats[T, l], ints[ISAMP, l], ints[N_LOGGED, l], nd, logs[0][l], logs[1][l], logs[2][l],
+             logs[3][l]) = _accept_step(rhs, events, floats[T, l], t_new, floats[H, l], d, y1, ynew1, k1, N_STAGES,
+                                        rc1, shared, runs[r], ytmp1, g_old1, g_new1, gtmp1, fired_j, fired_s,
+                                        fired_t, terminal, event_tol, sample_times, samples[r], ints[ISAMP, l],
+                                        logs[0][l], logs[1][l], logs[2][l], logs[3][l], ints[N_LOGGED, l])
+            ints[N_EVALS, l] += nd
+            for i in range(n):
+                y[i, l] = y1[i]
+                k[0, i, l] = k1[0, i]
+            for j in range(ne):
+                g_old[j, l] = g_old1[j]
+            if stop:
+                _end(l, 1, flags, ints)
+            else:
+                _close_step(l, t_end, d, hmax, max_steps, floats, flags, ints)
+    return accept_handed_over
+
+
 @nb.njit(error_model="numpy", inline="always")
-def integrate_lanes(rhs, lane_rhs, events, lane_events, lo, hi, y0s, t0, t_end, shared, runs, sample_times,
-                    rtol, atol, terminal, max_steps, event_tol, first_step, samples, scal_i, t_final,
-                    y_final, ix, dr, tm, st):
+def integrate_lanes(start_lane, lane_steps, accept_handed_over, lo, hi, y0s, t0, t_end, shared, runs, sample_times,
+                    rtol, atol, terminal, max_steps, event_tol, first_step, samples, scal_i, t_final, y_final, ix,
+                    dr, tm, st):
     """Runs lo..hi-1 of a batch, written into the batch's result arrays
     (dopri._batch_out: samples, scal_i, t_final, y_final and the per-run
-    event-log lists); the arguments and results as dop853.integrate_batch."""
-    n = y0s.shape[1]
-    ne = terminal.size
-    ns = sample_times.size
-    nl = min(LANES, hi - lo)
+    event-log lists); the arguments and results as dop853.integrate_batch.
+    ``start_lane``, ``lane_steps`` and ``accept_handed_over``: this module's
+    closures made for the system's right-hand sides and events."""
+    n, ne, nl = y0s.shape[1], terminal.size, min(LANES, hi - lo)
     if nl <= 0:
         return
-    atol_v = _as_vector(atol, n)
-    rtol_v = _as_vector(rtol, n)
+    atol_v, rtol_v = _as_vector(atol, n), _as_vector(rtol, n)
     d = 1.0 if t_end >= t0 else -1.0
     hmax = abs(t_end - t0)
-
-    y = np.empty((n, nl))
-    ynew = np.empty((n, nl))
-    ytmp = np.empty((n, nl))
+    y, ynew, ytmp = np.empty((n, nl)), np.empty((n, nl)), np.empty((n, nl))
     k = np.empty((N_STAGES + 1, n, nl))
-    g_old = np.empty((ne, nl))
-    g_new = np.empty((ne, nl))
-    params = np.empty(nl * NP)
-    columns = np.empty((NP, nl))
-    rhs_scratch = np.empty((3, nl))
     y_flat, ynew_flat, ytmp_flat = y.reshape(n * nl), ynew.reshape(n * nl), ytmp.reshape(n * nl)
     k_flat = k.reshape((N_STAGES + 1, n * nl))
-    h_flat = np.empty(n * nl)  # each lane's h, once per component
-    acc5, acc3 = np.empty(n * nl), np.empty(n * nl)
-    t = np.empty(nl)
-    h = np.empty(nl)
-    t_stage = np.empty(nl)
-    facold = np.empty(nl)
-    err = np.empty(nl)
-    err5, err3 = np.empty(nl), np.empty(nl)
-    finite = np.empty(nl, np.bool_)
-    run_of = np.full(nl, -1, np.int64)
-    active = np.zeros(nl, np.bool_)
-    last = np.zeros(nl, np.bool_)
-    reject = np.zeros(nl, np.bool_)
-    isamp = np.zeros(nl, np.int64)
-    counts = np.zeros((4, nl), np.int64)  # n_steps, n_rejected, n_rhs_evals, n_logged
+    h_flat, acc5, acc3 = np.empty(n * nl), np.empty(n * nl), np.empty(n * nl)  # h_flat: h once per component
+    g_old, g_new = np.empty((ne, nl)), np.empty((ne, nl))
+    params, columns, rhs_scratch = np.empty(nl * NP), np.empty((NP, nl)), np.empty((3, nl))
+    floats, flags, ints = np.zeros((8, nl)), np.zeros((6, nl), np.bool_), np.zeros((7, nl), np.int64)
     empty_log = _resize(np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0), np.empty((0, n)), 0, 0)
     logs = ([empty_log[0]] * nl, [empty_log[1]] * nl, [empty_log[2]] * nl, [empty_log[3]] * nl)
-
-    # one run's arrays, for the steps handed to the one-run code
-    y1 = np.empty(n)
+    y1 = np.empty(n)  # one run's arrays, for the steps handed to the one-run code
     ynew1, ytmp1, k1, rc1, g_old1, g_new1, gtmp1, fired_j, fired_s, fired_t = scratch(n, ne)
 
     next_run = lo
-    n_active = 0
     while True:
-        for l in range(nl):  # give idle lanes the next runs
-            while not active[l] and next_run < hi:
-                r = next_run
+        n_active = 0
+        for l in range(nl):  # store the ended runs, give their lanes the next ones
+            while True:
+                if flags[ENDED, l]:
+                    flags[ENDED, l] = False
+                    _finish(l, ints[STATUS, l], floats[T, l], y, ints, logs, scal_i, t_final, y_final, ix, dr, tm,
+                            st)
+                if flags[ACTIVE, l] or next_run >= hi:
+                    break
+                start_lane(l, next_run, y0s, t0, t_end, hmax, d, first_step, max_steps, shared, runs, sample_times,
+                           atol_v, rtol_v, samples, params, columns, y, y1, k, k1, ynew1, g_old, g_old1, floats,
+                           flags, ints, logs, empty_log)
                 next_run += 1
-                run = runs[r]
-                for q in range(NP):
-                    params[NP * l + q] = run[q]
-                    columns[q, l] = run[q]
-                for i in range(n):
-                    y[i, l] = y0s[r, i]
-                    y1[i] = y0s[r, i]
-                counts[:, l] = 0
-                logs[0][l], logs[1][l], logs[2][l], logs[3][l] = _resize(
-                    empty_log[0], empty_log[1], empty_log[2], empty_log[3], 0, 16)
-                isamp[l] = 0
-                while isamp[l] < ns and (sample_times[isamp[l]] - t0) * d <= 0.0:
-                    for i in range(n):
-                        samples[r, isamp[l], i] = y1[i]
-                    isamp[l] += 1
-                t[l] = t0
-                status = 0
-                if hmax > 0.0:
-                    rhs(t0, y1, shared, run, k1[0])
-                    counts[2, l] = 1
-                    ok = True
-                    for i in range(n):
-                        ok = ok and math.isfinite(y1[i]) and math.isfinite(k1[0, i])
-                    if ok:
-                        if ne > 0:
-                            events(t0, y1, shared, run, g_old1)
-                            for j in range(ne):
-                                g_old[j, l] = g_old1[j]
-                        if first_step > 0.0:
-                            h[l] = d * min(first_step, hmax)
-                        else:
-                            h[l] = _hinit(rhs, t0, y1, d, k1[0], hmax, atol_v, rtol_v, shared, run, ynew1,
-                                          k1[1], 8.0)
-                            counts[2, l] += 1
-                        for i in range(n):
-                            k[0, i, l] = k1[0, i]
-                        facold[l] = 1e-4
-                        reject[l] = False
-                        run_of[l] = r
-                        active[l] = True
-                        n_active += 1
-                        continue
-                    status = -2
-                _finish(r, l, status, t0, y, isamp[l], counts, logs, scal_i, t_final, y_final, ix, dr, tm, st)
+            n_active += flags[ACTIVE, l]
         if n_active == 0:
             break
-
-        for l in range(nl):
-            if active[l]:
-                status, h[l], last[l] = before_trial(t[l], h[l], t_end, d, counts[0, l] + counts[1, l],
-                                                     max_steps)
-                if status != 0:
-                    _finish(run_of[l], l, status, t[l], y, isamp[l], counts, logs, scal_i, t_final, y_final,
-                            ix, dr, tm, st)
-                    active[l] = False
-                    n_active -= 1
-
-        for i in range(n):
-            for l in range(nl):
-                h_flat[i * nl + l] = h[l]
-        for s in range(1, N_STAGES):
-            _combine(y_flat, k_flat, A[s, :s], h_flat, acc5, ytmp_flat)
-            for l in range(nl):
-                t_stage[l] = t[l] + C[s] * h[l]
-            lane_rhs(t_stage, ytmp, shared, params, columns, k[s], rhs_scratch)
-        _combine(y_flat, k_flat, B, h_flat, acc5, ynew_flat)
-        _error_norms(y, ynew, k_flat, h, atol_v, rtol_v, acc5, acc3, err5, err3, finite, err)
-        for l in range(nl):
-            t_stage[l] = t[l] + h[l]
-        lane_rhs(t_stage, ynew, shared, params, columns, k[N_STAGES], rhs_scratch)  # FSAL, all lanes
-        if ne > 0:
-            lane_events(ynew, shared, columns, g_new)
-
-        for l in range(nl):
-            if not active[l]:
-                continue
-            counts[2, l] += N_STAGES - 1
-            e = err[l]
-            if e <= 1.0:  # the FSAL stage counts, and must be finite, only here
-                counts[2, l] += 1
-                for i in range(n):
-                    if not math.isfinite(k[N_STAGES, i, l]):
-                        e = np.inf
-            accepted, h[l], h_new = after_trial(e, h[l], facold[l])
-            if not accepted:
-                counts[1, l] += 1
-                reject[l] = True
-                continue
-            facold[l] = max(e, 1e-4)
-            counts[0, l] += 1
-            t_new = t_end if last[l] else t[l] + h[l]
-            r = run_of[l]
-            if (isamp[l] < ns and (sample_times[isamp[l]] - t_new) * d <= 0.0) or (
-                    ne > 0 and _sign_change(g_old, g_new, l)):
-                for i in range(n):
-                    y1[i] = y[i, l]
-                    ynew1[i] = ynew[i, l]
-                    for j in range(N_STAGES + 1):
-                        k1[j, i] = k[j, i, l]
-                for j in range(ne):
-                    g_old1[j] = g_old[j, l]
-                stop, t[l], isamp[l], counts[3, l], nd, logs[0][l], logs[1][l], logs[2][l], logs[3][l] = \
-                    _accept_step(rhs, events, t[l], t_new, h[l], d, y1, ynew1, k1, N_STAGES, rc1, shared,
-                                 runs[r], ytmp1, g_old1, g_new1, gtmp1, fired_j, fired_s, fired_t, terminal,
-                                 event_tol, sample_times, samples[r], isamp[l], logs[0][l], logs[1][l],
-                                 logs[2][l], logs[3][l], counts[3, l])
-                counts[2, l] += nd
-                for i in range(n):
-                    y[i, l] = y1[i]
-                    k[0, i, l] = k1[0, i]
-                for j in range(ne):
-                    g_old[j, l] = g_old1[j]
-                if stop:
-                    _finish(r, l, 1, t[l], y, isamp[l], counts, logs, scal_i, t_final, y_final, ix, dr, tm, st)
-                    active[l] = False
-                    n_active -= 1
-                    continue
-            else:
-                t[l] = t_new
-                for i in range(n):
-                    y[i, l] = ynew[i, l]
-                    k[0, i, l] = k[N_STAGES, i, l]
-                for j in range(ne):
-                    g_old[j, l] = g_new[j, l]
-            if last[l]:
-                _finish(r, l, 0, t[l], y, isamp[l], counts, logs, scal_i, t_final, y_final, ix, dr, tm, st)
-                active[l] = False
-                n_active -= 1
-                continue
-            h[l] = next_step(h[l], h_new, reject[l], d, hmax)
-            reject[l] = False
+        lane_steps(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
+                   k_flat, h_flat, acc5, acc3, g_old, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v,
+                   sample_times)
+        accept_handed_over(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, shared, runs, terminal,
+                           event_tol, sample_times, samples, logs, y1, ynew1, k1, rc1, ytmp1, g_old1, g_new1, gtmp1,
+                           fired_j, fired_s, fired_t)
