@@ -1,6 +1,8 @@
-"""The lock-step batch (engine.lanes, the membrane's DOP853 batch entry point)
-against the one-run integrator (builtin.dop853_membrane): identical results,
-bit for bit, for every field of the result, in every way a run can go."""
+"""The lock-step batch (engine.lanes, the membrane's batch entry points)
+against the one-run integrator (builtin.dop853_membrane, dopri_membrane):
+identical results, bit for bit, for every field of the result, in every way
+a run can go. DOPRI5's lanes are in the slow set (their entry point
+compiles in about 100 s)."""
 
 import dataclasses
 
@@ -17,6 +19,9 @@ from rubbersheet.physics import speed
 from rubbersheet.physics.vehicle import Vehicle
 
 HEAVY, LIGHT = Vehicle.preset("paper-heavy"), Vehicle.preset("paper-light")
+ENTRY_POINTS = {"dop853": (builtin.dop853_membrane_batch, builtin.dop853_membrane),
+                "dopri5": (builtin.dopri_membrane_batch, builtin.dopri_membrane)}
+BOTH = pytest.mark.parametrize("integrator", ["dop853", pytest.param("dopri5", marks=pytest.mark.slow)])
 
 
 def _inputs(sheet, n, law, seed=0, apsides=True, stop_on=STOP_REASONS, vehicle=HEAVY):
@@ -34,13 +39,14 @@ def _inputs(sheet, n, law, seed=0, apsides=True, stop_on=STOP_REASONS, vehicle=H
 
 
 def _compare(y0s, shared, table, terminal, t_end, sample_times, rtol=1e-9, atol=1e-12, max_steps=10**6,
-             first_step=0.0):
-    batch = builtin.dop853_membrane_batch(y0s, 0.0, t_end, shared, table, sample_times, rtol, atol, terminal,
-                                          max_steps, 1e-12, first_step)
+             first_step=0.0, integrator="dop853"):
+    in_lanes, alone = ENTRY_POINTS[integrator]
+    batch = in_lanes(y0s, 0.0, t_end, shared, table, sample_times, rtol, atol, terminal, max_steps, 1e-12,
+                     first_step)
     statuses = []
     for i in range(len(y0s)):
-        one = builtin.dop853_membrane(y0s[i].copy(), 0.0, t_end, shared, table[i].copy(), sample_times, rtol,
-                                      atol, terminal, max_steps, 1e-12, first_step)
+        one = alone(y0s[i].copy(), 0.0, t_end, shared, table[i].copy(), sample_times, rtol, atol, terminal,
+                    max_steps, 1e-12, first_step)
         m = one[9]
         for name, got, want in (
                 ("samples", batch[0][i], one[0]), ("n_filled", batch[1][i], one[1]),
@@ -56,12 +62,14 @@ def _compare(y0s, shared, table, terminal, t_end, sample_times, rtol=1e-9, atol=
     return statuses, batch
 
 
-def test_paper_sheets_every_outcome_with_samples_and_apsides():
+@BOTH
+def test_paper_sheets_every_outcome_with_samples_and_apsides(integrator):
     """Cars that crash into the cap, escape over the frame and keep orbiting,
     on the loaded annulus (image factors: the lane-by-lane slope); a batch
     that is not a multiple of LANES, with samples in most steps."""
     y0s, shared, table, terminal = _inputs("paper-D9.6", 3 * LANES + 5, speed.constant(0.25))
-    statuses, batch = _compare(y0s, shared, table, terminal, 40.0, np.linspace(0.0, 40.0, 161))
+    statuses, batch = _compare(y0s, shared, table, terminal, 40.0, np.linspace(0.0, 40.0, 161),
+                               integrator=integrator)
     kinds = {(s, int(batch[5][i, batch[9][i] - 1]) % 3 if s == 1 else -1) for i, s in enumerate(statuses)}
     assert {(1, 0), (1, 1), (0, -1)} <= kinds  # cap, frame, still running at the end
     assert (batch[9] > 1).any()  # apsides logged
@@ -69,9 +77,10 @@ def test_paper_sheets_every_outcome_with_samples_and_apsides():
 
 @pytest.mark.parametrize("law", [speed.tilt_controller(0.2, 2.0, 0.1, max_speed=0.3),
                                  speed.table([0.0, 0.1, 0.3], [1.2, 1.0, 0.5], 0.2)])
-def test_speed_laws_that_read_the_tilt_on_the_disc(law):
+@BOTH
+def test_speed_laws_that_read_the_tilt_on_the_disc(law, integrator):
     y0s, shared, table, terminal = _inputs("paper-flat", LANES + 3, law, seed=1, vehicle=LIGHT)
-    _compare(y0s, shared, table, terminal, 30.0, np.zeros(0))
+    _compare(y0s, shared, table, terminal, 30.0, np.zeros(0), integrator=integrator)
 
 
 def test_a_motor_that_slows_under_load():
@@ -105,24 +114,26 @@ def test_a_car_that_senses_its_rigid_body():
     assert not np.array_equal(batch[4], without[4])
 
 
-def test_no_events_loose_tolerance_given_first_step_and_max_steps():
+@BOTH
+def test_no_events_loose_tolerance_given_first_step_and_max_steps(integrator):
     y0s, shared, table, terminal = _inputs("paper-flat", 2 * LANES, speed.constant(0.2), seed=2,
                                            apsides=False, stop_on=())
     _compare(y0s, shared, table, terminal[:0], 60.0, np.array([0.0, 10.0, 60.0]), rtol=1e-6, atol=1e-9,
-             first_step=0.01)
-    statuses, _ = _compare(y0s, shared, table, terminal, 60.0, np.zeros(0), max_steps=40)
+             first_step=0.01, integrator=integrator)
+    statuses, _ = _compare(y0s, shared, table, terminal, 60.0, np.zeros(0), max_steps=40, integrator=integrator)
     assert set(statuses) == {-1}
 
 
-def test_runs_that_fail_or_take_no_time_and_tiny_batches():
+@BOTH
+def test_runs_that_fail_or_take_no_time_and_tiny_batches(integrator):
     y0s, shared, table, terminal = _inputs("paper-flat", 5, speed.constant(0.2), seed=3)
     y0s[1, 0] = np.nan  # not finite at the start
     y0s[3, 2] = 3e6  # a heading beyond sincos's reduction
-    statuses, _ = _compare(y0s, shared, table, terminal, 20.0, np.linspace(0, 20, 5))
+    statuses, _ = _compare(y0s, shared, table, terminal, 20.0, np.linspace(0, 20, 5), integrator=integrator)
     assert statuses[1] == -2 and statuses[3] in (0, 1)
-    _compare(y0s[:1], shared, table[:1], terminal, 0.0, np.zeros(1))  # t_end = t0
-    empty = builtin.dop853_membrane_batch(y0s[:0], 0.0, 1.0, shared, table[:0], np.zeros(0), 1e-9, 1e-12,
-                                          terminal, 100, 1e-12, 0.0)
+    _compare(y0s[:1], shared, table[:1], terminal, 0.0, np.zeros(1), integrator=integrator)  # t_end = t0
+    empty = ENTRY_POINTS[integrator][0](y0s[:0], 0.0, 1.0, shared, table[:0], np.zeros(0), 1e-9, 1e-12, terminal,
+                                        100, 1e-12, 0.0)
     assert empty[4].shape == (0, 3) and empty[2].size == 0
 
 
@@ -132,11 +143,12 @@ def test_shares_of_a_batch():
     assert all(n_chunks(m) * LANES <= max(m, LANES) for m in range(1, 3000, 37))
 
 
-def test_lone_vehicles_only():
+@BOTH
+def test_lone_vehicles_only(integrator):
     y0s, shared, table, terminal = _inputs("paper-flat", 2, speed.constant(0.2))
     with pytest.raises(ValueError, match="lone vehicles"):
-        builtin.dop853_membrane_batch(np.zeros((1, 6)), 0.0, 1.0, shared, np.zeros((1, 2 * table.shape[1])),
-                                      np.zeros(0), 1e-9, 1e-12, terminal_flags(2, True, ()), 100, 1e-12, 0.0)
+        ENTRY_POINTS[integrator][0](np.zeros((1, 6)), 0.0, 1.0, shared, np.zeros((1, 2 * table.shape[1])),
+                                    np.zeros(0), 1e-9, 1e-12, terminal_flags(2, True, ()), 100, 1e-12, 0.0)
 
 
 def test_parameter_table_of_repeated_and_mixed_vehicles_and_laws():

@@ -14,15 +14,14 @@ The integrators' functions that take ``rhs`` are ``inline="always"``, so the
 one-run entry points below (one per integrator and field kind, in
 ``ENTRY_POINTS``; :func:`observe_samples`) contain the whole integrator with
 direct calls of the right-hand side, compiled once (not inlined: a copy in
-every stage doubled the compile time; DOPRI5 on the membrane inlines its
-right-hand side, for speed), and numba caches
+every stage doubled the compile time), and numba caches
 them (``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
 The grid's batch entry points call their one-run entry point for each run in
 a ``prange`` (:func:`rubbersheet.engine.dopri.runs_loop`), so they compile
-none of the integrator again; DOP853 on the membrane runs in lanes
-(:mod:`.lanes`, through three closures made here for the membrane's
-right-hand sides: numba caches a closure over compiled functions, keyed by
-them), DOPRI5 inlines the integrator into its ``prange``.
+none of the integrator again; on the membrane both integrators run in
+lanes (:mod:`.lanes`, through three closures per method made here for the
+membrane's right-hand sides: numba caches a closure over compiled
+functions, keyed by them).
 
 ``shared = (field data, bounds, groups, n_groups, speed kind)``: the layout of
 engine.simulate with the kind appended. A new field kind is a type of field
@@ -104,19 +103,13 @@ def membrane_rhs(t, y, shared, run, dydt):
     """:func:`rates` on the membrane, for a lone vehicle with the small kernel
     :func:`lone_membrane_slope` (the same values as the pair sum); coupled
     vehicles call :func:`coupled_membrane_rhs`. Compiled once and called by
-    the DOP853 entry points (inlined into every stage it made their first
+    the entry points (inlined into every stage it made their first
     compilation about twice as long, docs/performance.md); it allocates
     nothing, hence ``_nrt=False`` as there."""
     if y.shape[0] == 3:
         rates(lone_membrane_slope, t, y, shared, run, dydt)
     else:
         coupled_membrane_rhs(t, y, shared, run, dydt)
-
-
-inlined_membrane_rhs = nb.njit(error_model="numpy", inline="always")(membrane_rhs.py_func)
-""":func:`membrane_rhs` inlined into the DOPRI5 entry points: called there,
-it made a batch of DOPRI5 runs 1.3 times slower (docs/performance.md),
-whereas DOP853's batches of lone vehicles run in lanes (:mod:`.lanes`)."""
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -198,7 +191,7 @@ def observe_samples(times, states, shared, run, out):
 def dopri_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                    first_step):
     """:func:`rubbersheet.engine.dopri.integrate` of :func:`membrane_rhs` and the system's events."""
-    return dopri.integrate(inlined_membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dopri.integrate(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
                            atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -229,11 +222,12 @@ def dop853_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, 
 @nb.njit(cache=True, error_model="numpy", parallel=True)
 def dopri_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
                          event_tol, first_step):
-    """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`membrane_rhs`,
-    the integrator inlined in the ``prange`` (compiled so, it runs 1.7 times
-    faster a step than :func:`dopri_membrane` called there, docs/performance.md)."""
-    return dopri.batch_loop(dopri.integrate, inlined_membrane_rhs, system_events, y0s, t0, t_end, shared, runs,
-                            sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
+    """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`membrane_rhs`
+    for lone vehicles (3 state components a run), with the same results, in
+    lanes (:func:`dopri_membrane_lanes`; the integrator inlined in a
+    ``prange`` took 6 minutes to compile, docs/performance.md)."""
+    return lanes.batch_in_lanes(dopri_membrane_lanes, y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
+                                terminal, max_steps, event_tol, first_step)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -272,10 +266,15 @@ def dopri_grid_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, ter
                            terminal, max_steps, event_tol, first_step)
 
 
-# the lanes' closures for the membrane's right-hand sides (engine.lanes)
-_start_membrane_lane = lanes.make_start_lane(membrane_rhs, system_events)
-_membrane_lane_steps = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events)
-_accept_membrane_lanes = lanes.make_accept_handed_over(membrane_rhs, system_events)
+# the lanes' closures for the membrane's right-hand sides (engine.lanes), per method
+_START_LANE_853 = lanes.make_start_lane(membrane_rhs, system_events, 8.0)
+_LANE_STEPS_853 = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events, lanes.trial_step_dop853,
+                                        dop853.after_trial, dop853.N_STAGES, dop853.N_STAGES - 1)
+_ACCEPT_LANES_853 = lanes.make_accept_handed_over(membrane_rhs, system_events, dop853._accept_step, dop853.N_STAGES)
+_START_LANE_5 = lanes.make_start_lane(membrane_rhs, system_events, 5.0)
+_LANE_STEPS_5 = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events, lanes.trial_step_dopri5,
+                                      dopri._after_trial, dopri.FSAL, dopri.FSAL)
+_ACCEPT_LANES_5 = lanes.make_accept_handed_over(membrane_rhs, system_events, dopri._accept_step, dopri.FSAL)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -283,8 +282,18 @@ def dop853_membrane_lanes(lo, hi, y0s, t0, t_end, shared, runs, sample_times, rt
                           event_tol, first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st):
     """:func:`rubbersheet.engine.lanes.integrate_lanes` of :func:`membrane_rhs`
     (runs lo..hi-1 of a batch of lone vehicles)."""
-    lanes.integrate_lanes(_start_membrane_lane, _membrane_lane_steps, _accept_membrane_lanes, lo, hi, y0s,
-                          t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+    lanes.integrate_lanes(_START_LANE_853, _LANE_STEPS_853, _ACCEPT_LANES_853, dop853.scratch, dop853.N_STAGES + 1,
+                          lo, hi, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
+                          event_tol, first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def dopri_membrane_lanes(lo, hi, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
+                         event_tol, first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st):
+    """:func:`rubbersheet.engine.lanes.integrate_lanes` with DOPRI5, of
+    :func:`membrane_rhs` (runs lo..hi-1 of a batch of lone vehicles)."""
+    lanes.integrate_lanes(_START_LANE_5, _LANE_STEPS_5, _ACCEPT_LANES_5, dopri._scratch, dopri.FSAL + 1, lo, hi,
+                          y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
                           first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st)
 
 
@@ -295,16 +304,8 @@ def dop853_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol
     for lone vehicles (3 state components a run), with the same results: the
     batch in shares of runs, each integrated ``lanes.LANES`` runs in lock-step
     (:func:`dop853_membrane_lanes`)."""
-    if y0s.shape[1] != 3:
-        raise ValueError("dop853_membrane_batch integrates lone vehicles: 3 state components a run")
-    M = y0s.shape[0]
-    samples, scal_i, t_final, y_final, ix, dr, tm, st = dopri._batch_out(M, sample_times.size, 3)
-    chunks = lanes.n_chunks(M)
-    for c in nb.prange(chunks):
-        dop853_membrane_lanes(c * M // chunks, (c + 1) * M // chunks, y0s, t0, t_end, shared, runs,
-                              sample_times, rtol, atol, terminal, max_steps, event_tol, first_step, samples,
-                              scal_i, t_final, y_final, ix, dr, tm, st)
-    return dopri._batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
+    return lanes.batch_in_lanes(dop853_membrane_lanes, y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
+                                terminal, max_steps, event_tol, first_step)
 
 
 @nb.njit(cache=True, error_model="numpy", parallel=True)

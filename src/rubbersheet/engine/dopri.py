@@ -110,6 +110,7 @@ D5 = 701980252875.0 / 199316789632.0
 D6 = -1453857185.0 / 822651844.0
 D7 = 69997945.0 / 29380423.0
 
+FSAL = 6  # k[FSAL] = f(t + h, y_new): the last of the 7 stages, the next step's first
 SAFE, FAC_MIN, FAC_MAX, BETA = 0.9, 0.2, 10.0, 0.04
 EXPO1 = 0.2 - 0.75 * BETA
 EPS = 2.220446049250313e-16
@@ -641,7 +642,7 @@ def make_integrate(scratch, stages, trial_error, after_trial, accept_step, fsal,
     return integrate
 
 
-integrate = make_integrate(_scratch, _stages, _trial_error, _after_trial, _accept_step, 6, 6, 5.0)
+integrate = make_integrate(_scratch, _stages, _trial_error, _after_trial, _accept_step, FSAL, FSAL, 5.0)
 """Adaptive dopri5 from (t0, y0) to t_end (module docstring)."""
 
 

@@ -1,4 +1,4 @@
-"""DOP853 for a batch of independent lone vehicles, several runs in lock-step (numba).
+"""DOP853 and DOPRI5 for a batch of independent lone vehicles, several runs in lock-step (numba).
 
 :func:`rubbersheet.engine.dop853.integrate_batch` integrates one run after
 another; a lone car's state has three components, too few for the CPU's
@@ -9,12 +9,13 @@ vectorises (4 doubles an AVX2 instruction). Each lane keeps its own time, step
 size and step control; a lane whose run ends takes the next run of its share
 of the batch, so the lanes stay busy.
 
-The arithmetic is that of :func:`rubbersheet.engine.dop853.integrate`, in the
-same order, and its step control (``before_trial``, ``after_trial``,
-``next_step``) is the same code: the results are identical, bit for bit, to
-the one-run-at-a-time integrator (tests/engine/test_lanes.py). An accepted step in
+The arithmetic is that of :func:`rubbersheet.engine.dop853.integrate` (or
+:func:`rubbersheet.engine.dopri.integrate`), in the same order, and its
+step control (``before_trial``, ``after_trial``, ``next_step``) is the same
+code: the results are identical, bit for bit, to the one-run-at-a-time
+integrator (tests/engine/test_lanes.py). An accepted step in
 which an event function changes sign or a sample time falls is handed, for
-that lane alone, to the one-run code (``dop853._accept_step``: dense output,
+that lane alone, to the one-run code (``_accept_step``: dense output,
 root finding, the event log and the samples); so are the start of a run
 (``HINIT``) and the events at its first point.
 
@@ -23,11 +24,13 @@ The work is in three closures, each compiled once and called by
 with the entry point that names them):
 
 * ``make_start_lane(rhs, events)``: a run's start in a lane;
-* ``make_lane_steps(lane_rhs, lane_events)``: the trial steps of all lanes
+* ``make_lane_steps(lane_rhs, lane_events, trial_step, ...)``: the trial
+  steps of all lanes (:func:`trial_step_dop853` or :func:`trial_step_dopri5`)
   and their step control, until a lane needs the caller (its step handed
   over or its run ended); it allocates nothing and runs without numba's
   reference counting;
-* ``make_accept_handed_over(rhs, events)``: the handed-over steps;
+* ``make_accept_handed_over(rhs, events, accept_step, fsal)``: the
+  handed-over steps;
 
 with ``rhs(t, y, shared, run, dydt)`` and ``events(t, y, shared, run, out)``
 the one-run right-hand side and events, as for dop853.integrate;
@@ -42,10 +45,11 @@ Each lane's scalars are columns of three small tables (``ints``, ``floats``,
 Lanes whose run has ended compute on their last state until they are given a
 new one; their results are not used.
 
-Split so, the lanes compile in about 88 s instead of about 115 s and run
-4-7 % slower than the single function of 188 lines they replace (the
+Split so, DOP853's lanes compile in about 88 s instead of about 115 s and
+run 4-7 % slower than the single function of 188 lines they replace (the
 whole pass inlined; docs/performance.md); every split measured, inlined or
-not, cost about as much.
+not, cost about as much. DOPRI5's batch, the integrator inlined into a
+``prange`` before, compiled in about 6 minutes; in lanes, in about 2.
 """
 
 from __future__ import annotations
@@ -55,8 +59,12 @@ import math
 import numba as nb
 import numpy as np
 
-from .dop853 import A, B, C, E3, E5, N_STAGES, _accept_step, after_trial, before_trial, next_step, scratch
-from .dopri import _as_vector, _hinit, _resize
+from .dop853 import A, B, C, E3, E5, N_STAGES, before_trial, next_step
+from .dopri import (A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74,
+                    A75, A76, C2, C3, C4, C5, E1, E4, E6, E7, _as_vector, _batch_out, _batch_result, _hinit,
+                    _resize)
+from .dopri import E3 as E3_5
+from .dopri import E5 as E5_5
 from .layout import NP
 
 LANES = 16  # runs in lock-step: four AVX2 vectors of doubles (against 8 and 32: docs/performance.md)
@@ -191,7 +199,7 @@ def _close_step(l, t_end, d, hmax, max_steps, floats, flags, ints):
     _prepare_trial(l, t_end, d, max_steps, floats, flags, ints)
 
 
-def make_start_lane(rhs, events):
+def make_start_lane(rhs, events, order):
     """``start_lane``: a run's start in a lane, for this right-hand side and
     these events (a closure, compiled once and called: inlined, it made the
     lanes 4-5 % slower, docs/performance.md)."""
@@ -234,7 +242,7 @@ def make_start_lane(rhs, events):
         if first_step > 0.0:
             floats[H, l] = d * min(first_step, hmax)
         else:
-            floats[H, l] = _hinit(rhs, t0, y1, d, k1[0], hmax, atol_v, rtol_v, shared, run, ynew1, k1[1], 8.0)
+            floats[H, l] = _hinit(rhs, t0, y1, d, k1[0], hmax, atol_v, rtol_v, shared, run, ynew1, k1[1], order)
             ints[N_EVALS, l] += 1
         for i in range(n):
             k[0, i, l] = k1[0, i]
@@ -245,9 +253,9 @@ def make_start_lane(rhs, events):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _trial_step(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat, k_flat, h_flat,
+def trial_step_dop853(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat, k_flat, h_flat,
                 acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v):
-    """One trial step of every lane (dop853's stages, error norm, FSAL stage
+    """One DOP853 trial step of every lane (dop853's stages, error norm, FSAL stage
     and the events at the step's end), into ynew, k, the ERR row and g_new
     (``*_flat``: y, ynew, ytmp and k flat over component and lane)."""
     n, nl = y.shape
@@ -271,7 +279,75 @@ def _trial_step(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, 
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _step_control(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, g_new, sample_times):
+def _error_norms_dopri5(y, ynew, k, h, atol, rtol, err):
+    """dopri._error_norm of every lane into err (nl,), in its order of operations."""
+    n, nl = y.shape
+    for l in range(nl):
+        err[l] = 0.0
+    for i in range(n):
+        for l in range(nl):
+            sk = atol[i] + rtol[i] * max(abs(y[i, l]), abs(ynew[i, l]))
+            ei = h[l] * (E1 * k[0, i, l] + E3_5 * k[2, i, l] + E4 * k[3, i, l] + E5_5 * k[4, i, l]
+                         + E6 * k[5, i, l] + E7 * k[6, i, l])
+            if ei != 0.0:  # (atol = 0 and a component identically 0: 0/0)
+                err[l] += (ei / sk) ** 2
+            if not (math.isfinite(ynew[i, l]) and math.isfinite(k[6, i, l])):
+                err[l] = np.inf
+    for l in range(nl):
+        err[l] = math.sqrt(err[l] / n)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def trial_step_dopri5(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
+                      k_flat, h_flat, acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v):
+    """One DOPRI5 trial step of every lane (dopri._stages, each stage's sum
+    written as there, and its error norm), into ynew, k, the ERR row and
+    g_new; the arguments as :func:`trial_step_dop853`'s."""
+    n, nl = y.shape
+    t, h, t_stage = floats[T], floats[H], floats[T_STAGE]
+    nm = n * nl
+    for i in range(n):
+        for l in range(nl):
+            h_flat[i * nl + l] = h[l]
+    k0, k1, k2, k3, k4, k5 = k_flat[0], k_flat[1], k_flat[2], k_flat[3], k_flat[4], k_flat[5]
+    for m in range(nm):
+        ytmp_flat[m] = y_flat[m] + h_flat[m] * A21 * k0[m]
+    for l in range(nl):
+        t_stage[l] = t[l] + C2 * h[l]
+    lane_rhs(t_stage, ytmp, shared, params, columns, k[1], rhs_scratch)
+    for m in range(nm):
+        ytmp_flat[m] = y_flat[m] + h_flat[m] * (A31 * k0[m] + A32 * k1[m])
+    for l in range(nl):
+        t_stage[l] = t[l] + C3 * h[l]
+    lane_rhs(t_stage, ytmp, shared, params, columns, k[2], rhs_scratch)
+    for m in range(nm):
+        ytmp_flat[m] = y_flat[m] + h_flat[m] * (A41 * k0[m] + A42 * k1[m] + A43 * k2[m])
+    for l in range(nl):
+        t_stage[l] = t[l] + C4 * h[l]
+    lane_rhs(t_stage, ytmp, shared, params, columns, k[3], rhs_scratch)
+    for m in range(nm):
+        ytmp_flat[m] = y_flat[m] + h_flat[m] * (A51 * k0[m] + A52 * k1[m] + A53 * k2[m] + A54 * k3[m])
+    for l in range(nl):
+        t_stage[l] = t[l] + C5 * h[l]
+    lane_rhs(t_stage, ytmp, shared, params, columns, k[4], rhs_scratch)
+    for m in range(nm):
+        ytmp_flat[m] = y_flat[m] + h_flat[m] * (A61 * k0[m] + A62 * k1[m] + A63 * k2[m] + A64 * k3[m]
+                                                + A65 * k4[m])
+    for l in range(nl):
+        t_stage[l] = t[l] + h[l]
+    lane_rhs(t_stage, ytmp, shared, params, columns, k[5], rhs_scratch)
+    for m in range(nm):
+        ynew_flat[m] = y_flat[m] + h_flat[m] * (A71 * k0[m] + A73 * k2[m] + A74 * k3[m] + A75 * k4[m]
+                                                + A76 * k5[m])
+    lane_rhs(t_stage, ynew, shared, params, columns, k[6], rhs_scratch)
+    _error_norms_dopri5(y, ynew, k, h, atol_v, rtol_v, floats[ERR])
+    if g_new.shape[0] > 0:
+        lane_events(ynew, shared, columns, g_new)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _step_control(after_trial, fsal, trial_evals, t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old,
+                  g_new, sample_times):
     """Accept or reject every running lane's trial step (dop853's step
     control). An accepted step in which a sample falls or an event function
     changes sign is flagged HANDED_OVER, its next size in H_NEW (for
@@ -281,12 +357,12 @@ def _step_control(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_
         flags[HANDED_OVER, l] = False
         if not flags[ACTIVE, l]:
             continue
-        ints[N_EVALS, l] += N_STAGES - 1
+        ints[N_EVALS, l] += trial_evals
         e = floats[ERR, l]
-        if e <= 1.0:  # the FSAL stage counts, and must be finite, only here
+        if trial_evals < fsal and e <= 1.0:  # (DOP853) the FSAL stage counts, and must be finite, only here
             ints[N_EVALS, l] += 1
             for i in range(y.shape[0]):
-                if not math.isfinite(k[N_STAGES, i, l]):
+                if not math.isfinite(k[fsal, i, l]):
                     e = np.inf
         accepted, floats[H, l], floats[H_NEW, l] = after_trial(e, floats[H, l], floats[FACOLD, l])
         if not accepted:
@@ -305,17 +381,21 @@ def _step_control(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_
         floats[T, l] = t_new
         for i in range(y.shape[0]):
             y[i, l] = ynew[i, l]
-            k[0, i, l] = k[N_STAGES, i, l]
+            k[0, i, l] = k[fsal, i, l]
         for j in range(g_old.shape[0]):
             g_old[j, l] = g_new[j, l]
         _close_step(l, t_end, d, hmax, max_steps, floats, flags, ints)
 
 
-def make_lane_steps(lane_rhs, lane_events):
+def make_lane_steps(lane_rhs, lane_events, trial_step, after_trial, fsal, trial_evals):
     """``lane_steps``: trial steps of every lane and their step control, for
     this right-hand side and these events of the lanes, until a lane needs
     the caller (a closure compiled once and called, without numba's
-    reference counting: it allocates nothing)."""
+    reference counting: it allocates nothing). The method: its
+    ``trial_step`` (:func:`trial_step_dop853`, :func:`trial_step_dopri5`),
+    its ``after_trial``, the stage ``fsal`` that is f(t + h, y_new), and the
+    right-hand sides a trial counts (DOP853's FSAL stage counts only once its
+    trial passes: ``trial_evals < fsal``)."""
 
     @nb.njit(cache=True, error_model="numpy", _nrt=False)
     def lane_steps(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
@@ -323,9 +403,10 @@ def make_lane_steps(lane_rhs, lane_events):
                    sample_times):
         """Step until a lane's step is HANDED_OVER, a run has ENDED or no lane runs."""
         while True:
-            _trial_step(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
-                        k_flat, h_flat, acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v)
-            _step_control(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, g_new, sample_times)
+            trial_step(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
+                       k_flat, h_flat, acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v)
+            _step_control(after_trial, fsal, trial_evals, t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k,
+                          g_old, g_new, sample_times)
             for l in range(y.shape[1]):
                 if flags[HANDED_OVER, l] or flags[ENDED, l]:
                     return
@@ -337,16 +418,17 @@ def make_lane_steps(lane_rhs, lane_events):
     return lane_steps
 
 
-def make_accept_handed_over(rhs, events):
+def make_accept_handed_over(rhs, events, accept_step, fsal):
     """``accept_handed_over``: the lanes' accepted steps that were handed
-    over, each through the one-run code, for this right-hand side and these
-    events (a closure, compiled once and called)."""
+    over, each through the method's one-run ``accept_step``
+    (dopri.make_accept_step) with ``k[fsal]`` = f(t + h, y_new), for this
+    right-hand side and these events (a closure, compiled once and called)."""
 
     @nb.njit(cache=True, error_model="numpy")
     def accept_handed_over(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, shared, runs, terminal,
                            event_tol, sample_times, samples, logs, y1, ynew1, k1, rc1, ytmp1, g_old1, g_new1, gtmp1,
                            fired_j, fired_s, fired_t):
-        """Each HANDED_OVER lane's step through dop853._accept_step (dense
+        """Each HANDED_OVER lane's step through the one-run accept_step (dense
         output, root finding, the event log, the samples), the lane updated
         from it: a terminal event ends the run, otherwise the step closes."""
         n, ne = y.shape[0], g_old.shape[0]
@@ -357,13 +439,13 @@ def make_accept_handed_over(rhs, events):
             for i in range(n):
                 y1[i] = y[i, l]
                 ynew1[i] = ynew[i, l]
-                for j in range(N_STAGES + 1):
+                for j in range(fsal + 1):
                     k1[j, i] = k[j, i, l]
             for j in range(ne):
                 g_old1[j] = g_old[j, l]
             t_new = t_end if flags[LAST, l] else floats[T, l] + floats[H, l]
             (stop, floats[T, l], ints[ISAMP, l], ints[N_LOGGED, l], nd, logs[0][l], logs[1][l], logs[2][l],
-             logs[3][l]) = _accept_step(rhs, events, floats[T, l], t_new, floats[H, l], d, y1, ynew1, k1, N_STAGES,
+             logs[3][l]) = accept_step(rhs, events, floats[T, l], t_new, floats[H, l], d, y1, ynew1, k1, fsal,
                                         rc1, shared, runs[r], ytmp1, g_old1, g_new1, gtmp1, fired_j, fired_s,
                                         fired_t, terminal, event_tol, sample_times, samples[r], ints[ISAMP, l],
                                         logs[0][l], logs[1][l], logs[2][l], logs[3][l], ints[N_LOGGED, l])
@@ -381,14 +463,16 @@ def make_accept_handed_over(rhs, events):
 
 
 @nb.njit(error_model="numpy", inline="always")
-def integrate_lanes(start_lane, lane_steps, accept_handed_over, lo, hi, y0s, t0, t_end, shared, runs, sample_times,
-                    rtol, atol, terminal, max_steps, event_tol, first_step, samples, scal_i, t_final, y_final, ix,
-                    dr, tm, st):
+def integrate_lanes(start_lane, lane_steps, accept_handed_over, scratch, n_k, lo, hi, y0s, t0, t_end, shared, runs,
+                    sample_times, rtol, atol, terminal, max_steps, event_tol, first_step, samples, scal_i, t_final,
+                    y_final, ix, dr, tm, st):
     """Runs lo..hi-1 of a batch, written into the batch's result arrays
     (dopri._batch_out: samples, scal_i, t_final, y_final and the per-run
     event-log lists); the arguments and results as dop853.integrate_batch.
     ``start_lane``, ``lane_steps`` and ``accept_handed_over``: this module's
-    closures made for the system's right-hand sides and events."""
+    closures made for the system's right-hand sides, events and method,
+    whose one-run work arrays ``scratch(n, ne)`` makes and whose trial step
+    has ``n_k`` stages (k[n_k - 1] = f(t + h, y_new))."""
     n, ne, nl = y0s.shape[1], terminal.size, min(LANES, hi - lo)
     if nl <= 0:
         return
@@ -396,9 +480,9 @@ def integrate_lanes(start_lane, lane_steps, accept_handed_over, lo, hi, y0s, t0,
     d = 1.0 if t_end >= t0 else -1.0
     hmax = abs(t_end - t0)
     y, ynew, ytmp = np.empty((n, nl)), np.empty((n, nl)), np.empty((n, nl))
-    k = np.empty((N_STAGES + 1, n, nl))
+    k = np.empty((n_k, n, nl))
     y_flat, ynew_flat, ytmp_flat = y.reshape(n * nl), ynew.reshape(n * nl), ytmp.reshape(n * nl)
-    k_flat = k.reshape((N_STAGES + 1, n * nl))
+    k_flat = k.reshape((n_k, n * nl))
     h_flat, acc5, acc3 = np.empty(n * nl), np.empty(n * nl), np.empty(n * nl)  # h_flat: h once per component
     g_old, g_new = np.empty((ne, nl)), np.empty((ne, nl))
     params, columns, rhs_scratch = np.empty(nl * NP), np.empty((NP, nl)), np.empty((3, nl))
@@ -432,3 +516,23 @@ def integrate_lanes(start_lane, lane_steps, accept_handed_over, lo, hi, y0s, t0,
         accept_handed_over(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, shared, runs, terminal,
                            event_tol, sample_times, samples, logs, y1, ynew1, k1, rc1, ytmp1, g_old1, g_new1, gtmp1,
                            fired_j, fired_s, fired_t)
+
+
+@nb.njit(error_model="numpy", inline="always")
+def batch_in_lanes(run_lanes, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
+                   event_tol, first_step):
+    """The body of a batch entry point of lone vehicles (3 state components a
+    run) in lanes, inlined into its ``parallel=True`` caller: the batch in
+    shares over the threads (a ``prange``, :func:`n_chunks`), each integrated
+    by ``run_lanes(lo, hi, ...)``, an entry point of :func:`integrate_lanes`;
+    the arguments and results as dop853.integrate_batch."""
+    if y0s.shape[1] != 3:
+        raise ValueError("a batch in lanes integrates lone vehicles: 3 state components a run")
+    M = y0s.shape[0]
+    samples, scal_i, t_final, y_final, ix, dr, tm, st = _batch_out(M, sample_times.size, 3)
+    chunks = n_chunks(M)
+    for c in nb.prange(chunks):
+        run_lanes(c * M // chunks, (c + 1) * M // chunks, y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
+                  terminal, max_steps, event_tol, first_step, samples, scal_i, t_final, y_final, ix, dr, tm, st)
+    return _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st)
+
