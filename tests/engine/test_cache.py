@@ -27,6 +27,7 @@ from rubbersheet import Membrane
 from rubbersheet.engine import builtin
 from rubbersheet.engine.fields import MembraneField
 from rubbersheet.engine.simulate import simulate
+from rubbersheet.physics import jitcache
 from rubbersheet.physics.vehicle import Vehicle
 field, car = MembraneField(Membrane.preset("paper-flat")), Vehicle.preset("paper-heavy")
 simulate(field, [car], [(0.6, 0.0, 1.5)], 0.5, rtol=1e-6, atol=1e-9)
@@ -36,7 +37,7 @@ from rubbersheet.spacetime import cached, geodesic, schwarzschild, timelike_velo
 m, x0 = schwarzschild(1.0), np.array([0.0, 20.0, np.pi / 2, 0.0])
 geodesic(m, x0, timelike_velocity(m, x0, np.array([0.0, 0.0, 0.045])), (0.0, 50.0))
 print(json.dumps({f.__name__: [sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()),
-                               str(builtin._cache_index(f))]
+                               str(jitcache.cache_index(f))]
                   for f in (builtin.dopri_membrane, builtin.dop853_membrane_batch, builtin.observe_samples,
                             cached.schwarzschild_integrate, cached.schwarzschild_monitor)}))
 """
@@ -57,6 +58,19 @@ def test_a_second_process_loads_the_engine_from_the_disk_cache():
         assert misses == 0 and hits >= 1, (name, hits, misses)
         assert Path(index).is_file(), index
     assert "compiling" not in stderr
+
+
+def test_the_numba_internals_the_cache_reads_are_there():
+    """physics/jitcache.py reads two names of numba beyond its public API
+    (numba is pinned below the next minor version for it). If this fails, a
+    new numba moved them: update jitcache and the pin together."""
+    from numba.core import caching
+    classes = getattr(caching.CacheImpl, "_locator_classes", None)
+    assert isinstance(classes, list), "numba.core.caching.CacheImpl._locator_classes is gone"
+    assert classes[:3] == [jitcache._UserProvided, jitcache._InTree, jitcache._UserWide]
+    index = jitcache.cache_index(builtin.observe_samples)
+    assert index is not None, "numba's dispatcher._cache._cache_file._index_path is gone"
+    assert index.suffix == ".nbi" and "observe_samples" in index.name
 
 
 def test_the_builtin_entry_points_are_taken_for_builtin_fields_and_laws():

@@ -37,13 +37,12 @@ import math
 import sys
 import time
 import warnings
-from pathlib import Path
 
 import numba as nb
 from numba.core.errors import NumbaIRAssumptionWarning
 from numba.extending import overload
 
-from ..physics import greens
+from ..physics import greens, jitcache
 from ..physics.speed import BUILT_IN, READS_TILT, builtin_speed, constant_speed
 from . import dop853, dopri, lanes
 from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, rates_at_speed,
@@ -331,14 +330,6 @@ def covers(field, speed_kind: int) -> bool:
     return speed_kind >= 0 and getattr(field, "slope", None) in FIELD_SLOPES
 
 
-def _cache_index(dispatcher) -> Path | None:
-    """numba's cache index file of a dispatcher (None where numba does not say)."""
-    try:
-        return Path(dispatcher._cache._cache_file._index_path)
-    except AttributeError:
-        return None
-
-
 _ANNOUNCE = [True]
 
 
@@ -360,7 +351,7 @@ def call(dispatcher, *args):
     """
     if dispatcher.signatures or not _ANNOUNCE[-1]:
         return dispatcher(*args)
-    index = _cache_index(dispatcher)
+    index = jitcache.cache_index(dispatcher)
     if index is None or not index.exists():
         print(f"rubbersheet: compiling the engine ({dispatcher.__name__}), once per machine ...",
               file=sys.stderr, flush=True)

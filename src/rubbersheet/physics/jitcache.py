@@ -10,6 +10,12 @@ where numba puts it by default (``__pycache__`` beside the sources, else the
 user's cache directory, or ``NUMBA_CACHE_DIR``).
 
 Imported first by :mod:`rubbersheet.physics`, before any function is compiled.
+
+This module alone reads numba beyond its public API: the list of cache
+locators (``CacheImpl._locator_classes``) and a dispatcher's index file
+(:func:`cache_index`). numba is pinned below the next minor version in
+pyproject.toml, and tests/engine/test_cache.py names what moved if a new
+numba changes either.
 """
 
 from __future__ import annotations
@@ -83,6 +89,16 @@ class _InTree(_Fresh, caching.InTreeCacheLocator):
 
 class _UserWide(_Fresh, caching.UserWideCacheLocator):
     pass
+
+
+def cache_index(dispatcher) -> Path | None:
+    """numba's cache index file of a ``cache=True`` dispatcher (None where
+    numba does not say): whether the file exists tells whether the first
+    call will compile."""
+    try:
+        return Path(dispatcher._cache._cache_file._index_path)
+    except AttributeError:
+        return None
 
 
 def install() -> None:
