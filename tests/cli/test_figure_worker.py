@@ -232,6 +232,32 @@ def test_an_interrupted_worker_leaves_no_partial_file(tmp_path, delay, sigpipe_d
         assert path.read_bytes()[:8] == PNG
 
 
+def test_an_error_the_interrupt_causes_counts_as_the_interrupt(monkeypatch):
+    """SIGTERM can surface as another exception where it cuts short a
+    library's callback (a font or file read inside matplotlib's C code): the
+    worker still exits 130, without an error line."""
+    import io
+
+    from rubbersheet.plot import worker
+
+    def serve(stdin, stdout):
+        try:
+            worker._interrupt(signal.SIGTERM, None)
+        except KeyboardInterrupt:
+            raise RuntimeError("Can not load face") from None
+
+    monkeypatch.setattr(worker, "_serve", serve)
+    monkeypatch.setattr(worker, "_INTERRUPTED", [False])
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    out = io.StringIO()
+    try:
+        assert worker.main(io.BytesIO(), out) == 130
+    finally:
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
+    assert out.getvalue() == ""
+
+
 def children(pid):
     try:
         return Path(f"/proc/{pid}/task/{pid}/children").read_text().split()

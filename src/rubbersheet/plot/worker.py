@@ -31,12 +31,16 @@ import sys
 import threading
 
 
+_INTERRUPTED = [False]
+
+
 def _interrupt(signum, frame):
     # the first interrupt (SIGINT from the terminal, SIGTERM from the parent,
     # often both) unwinds; later ones must not cut short the removal of a
     # partial file (io.files.atomic_path)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _INTERRUPTED[0] = True
     raise KeyboardInterrupt
 
 
@@ -52,6 +56,8 @@ def main(stdin=None, stdout=None) -> int:
     except KeyboardInterrupt:
         return 130
     except Exception as exc:  # one line for the parent to report; never a traceback
+        if _INTERRUPTED[0]:  # the interrupt, surfacing as another error (a library's callback cut short)
+            return 130
         _answer(stdout, f"error: {_one_line(exc)}")
         return 1
     finally:
