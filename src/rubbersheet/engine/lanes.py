@@ -200,9 +200,10 @@ def _close_step(l, t_end, d, hmax, max_steps, floats, flags, ints):
 
 
 def make_start_lane(rhs, events, order):
-    """``start_lane``: a run's start in a lane, for this right-hand side and
-    these events (a closure, compiled once and called: inlined, it made the
-    lanes 4-5 % slower, docs/performance.md)."""
+    """``start_lane``: a run's start in a lane, for this right-hand side,
+    these events and the method's ``order`` (HINIT's first step); a closure,
+    compiled once and called (inlined, it made the lanes 4-5 % slower,
+    docs/performance.md)."""
 
     @nb.njit(cache=True, error_model="numpy")
     def start_lane(l, r, y0s, t0, t_end, hmax, d, first_step, max_steps, shared, runs, sample_times, atol_v, rtol_v,
