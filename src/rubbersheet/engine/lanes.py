@@ -254,11 +254,11 @@ def make_start_lane(rhs, events, order):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def trial_step_dop853(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat, k_flat, h_flat,
-                acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v):
-    """One DOP853 trial step of every lane (dop853's stages, error norm, FSAL stage
-    and the events at the step's end), into ynew, k, the ERR row and g_new
-    (``*_flat``: y, ynew, ytmp and k flat over component and lane)."""
+def trial_step_dop853(lane_rhs, lane_events, floats, flags, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
+                      k_flat, h_flat, acc5, acc3, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v):
+    """One DOP853 trial step of every lane (dop853's stages, error norm, FSAL
+    stage and the events at the step's end), into ynew, k, the ERR row and
+    g_new (``*_flat``: y, ynew, ytmp and k flat over component and lane)."""
     n, nl = y.shape
     t, h, t_stage = floats[T], floats[H], floats[T_STAGE]
     for i in range(n):
