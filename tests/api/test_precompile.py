@@ -34,3 +34,33 @@ def test_the_api_offers_it():
     import rubbersheet as rs
 
     assert rs.compile_engines is precompile.compile_engines
+
+
+def test_a_batch_compiles_in_the_chain_of_the_entry_points_it_calls():
+    chains = precompile._chains(precompile._chosen(None))
+    assert [[target.name for target in chain] for chain in chains] == [
+        ["dop853_membrane", "dop853_membrane_batch"], ["dopri_membrane", "dopri_membrane_batch"],
+        ["dop853_grid", "dop853_grid_batch"], ["dopri_grid", "dopri_grid_batch"],
+        ["schwarzschild_geodesic"], ["vehicle_geodesic"]]
+    alone = precompile._chains(precompile._chosen(["dop853_membrane_batch", "vehicle_geodesic"]))
+    assert [[target.name for target in chain] for chain in alone] == [["dop853_membrane_batch"], ["vehicle_geodesic"]]
+
+
+def test_with_jobs_the_chains_compile_in_other_processes(monkeypatch):
+    def not_here(*args, **kwargs):
+        raise AssertionError("compiled in the calling process")
+
+    monkeypatch.setattr(precompile, "_compile_here", not_here)  # the spawned processes import their own
+    calls = []
+    done = precompile.compile_engines(["vehicle_geodesic", "schwarzschild_geodesic"], jobs=2,
+                                      progress=lambda *a: calls.append(a))
+    assert [entry.name for entry in done] == ["schwarzschild_geodesic", "vehicle_geodesic"]
+    assert all(entry.seconds > 0 for entry in done)
+    assert calls[0] == (0, 2, "schwarzschild_geodesic") and calls[1] == (0, 2, "schwarzschild_geodesic, vehicle_geodesic")
+    assert calls[-1] == (2, 2, "")
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
+def test_jobs_must_be_a_whole_number_of_at_least_one(jobs):
+    with pytest.raises(ValueError, match=rf"compile: jobs must be a whole number of at least 1, not {jobs!r}"):
+        precompile.compile_engines(["dop853_membrane"], jobs=jobs)

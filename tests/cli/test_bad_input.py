@@ -199,3 +199,9 @@ def test_absurd_positions_in_a_recording_are_refused(tmp_path):
     assert result.exit_code == 2, result.output
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "1e+308" in lines[0] and "within 1000 m" in " ".join(result.stderr.split())
+
+
+@pytest.mark.parametrize("value", ["0", "-2"])
+def test_compile_jobs_must_be_at_least_one(value):
+    one_line_exit_2(runner.invoke(app, ["compile", "dop853_membrane", "--jobs", value]),
+                    f"jobs must be a whole number of at least 1, not {value}")

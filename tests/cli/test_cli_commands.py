@@ -224,7 +224,7 @@ def test_a_list_is_json_too(args, key):
 # -- Ctrl-C ---------------------------------------------------------------------------
 
 OWN_LINES = {"sweep": "interrupted: finished chunks are in", "reproduce": "building 1 sections",
-             "compile": "rubbersheet: compiling dop853_membrane (1 of 1)"}
+             "compile": "rubbersheet: compiling dop853_membrane; 0 of 1 done"}
 
 
 def interrupt_at_the_first_rename(monkeypatch, under: Path):

@@ -8,12 +8,22 @@ here runs the smallest run that reaches its entry points through the front
 door a user takes (:func:`rubbersheet.engine.simulate.simulate`,
 :func:`rubbersheet.spacetime.geodesic.geodesic`), and says whether they
 compiled or came from the cache, and how long that took.
+
+numba compiles on one core. With ``jobs`` above one the targets compile in
+that many fresh processes at once, each a chain of targets (a batch after
+the one-run entry points it calls, which it would otherwise compile again);
+numba's cache is written file by file with an atomic rename, so the
+processes share it safely.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import multiprocessing
+import os
+import queue
+import signal
 import time
 from typing import Callable, Optional, Sequence
 
@@ -23,11 +33,13 @@ import numpy as np
 @dataclasses.dataclass(frozen=True)
 class Target:
     """A group of entry points called ``name``: its numba dispatchers
-    (``dispatchers()``) and the small run (``warm_up()``) that reaches them."""
+    (``dispatchers()``), the small run (``warm_up()``) that reaches them, and
+    the target whose entry points they call (``calls``), compiled first."""
 
     name: str
     dispatchers: Callable[[], Sequence]
     warm_up: Callable[[], object]
+    calls: Optional[str] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,13 +116,16 @@ TARGETS = (
     Target("dop853_membrane", _builtin("dop853_membrane", "observe_samples"),
            lambda: _vehicle_run("dop853", False, False)),
     Target("dop853_membrane_batch", _builtin("dop853_membrane_batch"),
-           lambda: _vehicle_run("dop853", False, True)),
+           lambda: _vehicle_run("dop853", False, True), calls="dop853_membrane"),
     Target("dopri_membrane", _builtin("dopri_membrane"), lambda: _vehicle_run("dopri5", False, False)),
-    Target("dopri_membrane_batch", _builtin("dopri_membrane_batch"), lambda: _vehicle_run("dopri5", False, True)),
+    Target("dopri_membrane_batch", _builtin("dopri_membrane_batch"), lambda: _vehicle_run("dopri5", False, True),
+           calls="dopri_membrane"),
     Target("dop853_grid", _builtin("dop853_grid"), lambda: _vehicle_run("dop853", True, False)),
-    Target("dop853_grid_batch", _builtin("dop853_grid_batch"), lambda: _vehicle_run("dop853", True, True)),
+    Target("dop853_grid_batch", _builtin("dop853_grid_batch"), lambda: _vehicle_run("dop853", True, True),
+           calls="dop853_grid"),
     Target("dopri_grid", _builtin("dopri_grid"), lambda: _vehicle_run("dopri5", True, False)),
-    Target("dopri_grid_batch", _builtin("dopri_grid_batch"), lambda: _vehicle_run("dopri5", True, True)),
+    Target("dopri_grid_batch", _builtin("dopri_grid_batch"), lambda: _vehicle_run("dopri5", True, True),
+           calls="dopri_grid"),
     Target("schwarzschild_geodesic", _cached("schwarzschild_integrate", "schwarzschild_monitor"),
            _schwarzschild_geodesic),
     Target("vehicle_geodesic", _cached("axisymmetric_integrate", "axisymmetric_monitor"), _vehicle_geodesic),
@@ -125,7 +140,8 @@ def _misses(dispatchers) -> int:
 
 
 def compile_engines(names: Optional[Sequence[str]] = None,
-                    progress: Optional[Callable[[int, int, str], None]] = None) -> list[Compiled]:
+                    progress: Optional[Callable[[int, int, str], None]] = None,
+                    jobs: Optional[int] = None) -> list[Compiled]:
     """Compile (or load from numba's cache) the built-in entry points.
 
     Parameters
@@ -133,30 +149,108 @@ def compile_engines(names: Optional[Sequence[str]] = None,
     names : sequence of str, optional
         Targets of :data:`TARGET_NAMES` (default: all of them).
     progress : callable, optional
-        ``progress(done, total, name)`` before each target and once at the end
-        (``name`` then ``""``).
+        ``progress(done, total, name)`` as targets start (``done`` of ``total``
+        finished; ``name`` the targets compiling then, comma-separated) and
+        once at the end (``name`` then ``""``).
+    jobs : int, optional
+        Processes compiling at once (default: one per core this process may
+        use), at most one per chain of targets; 1 compiles in this process.
 
     Returns
     -------
     list of Compiled
-        One entry per target, in order: its wall time (s) and whether numba
-        compiled it (else it was loaded from the on-disk cache).
+        One entry per target, in the order of :data:`TARGETS`: its wall time
+        (s) and whether numba compiled it (else it was loaded from the cache).
     """
+    chosen = _chosen(names)
+    jobs = available_cores() if jobs is None else jobs
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"compile: jobs must be a whole number of at least 1, not {jobs!r}")
+    chains = _chains(chosen)
+    if min(jobs, len(chains)) > 1:
+        done = _compile_in_processes(chains, min(jobs, len(chains)), progress)
+    else:
+        done = _compile_here(chosen, progress, 0, len(chosen))
+    if progress is not None:
+        progress(len(chosen), len(chosen), "")
+    return sorted(done, key=lambda entry: TARGET_NAMES.index(entry.name))
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its affinity where the system tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        return os.cpu_count() or 1
+
+
+def _compile_here(chosen, progress=None, done_before=0, total=0) -> list[Compiled]:
+    """Compile the targets ``chosen`` in this process, in order, timed."""
     from ..engine import builtin
 
-    chosen = _chosen(names)
     done = []
     with builtin.quiet():
         for k, target in enumerate(chosen):
             if progress is not None:
-                progress(k, len(chosen), target.name)
+                progress(done_before + k, total, target.name)
             dispatchers = target.dispatchers()
             misses = _misses(dispatchers)
             start = time.perf_counter()
             target.warm_up()
             done.append(Compiled(target.name, time.perf_counter() - start, _misses(dispatchers) > misses))
-    if progress is not None:
-        progress(len(chosen), len(chosen), "")
+    return done
+
+
+def _compile_chain(names) -> list[Compiled]:
+    """A worker process's task: the targets ``names`` (a chain), in order."""
+    return _compile_here(_chosen(names))
+
+
+def _ignore_interrupts():
+    """A worker process's start: Ctrl-C reaches the parent, which ends the
+    workers; a worker of its own would print a traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _chains(chosen) -> list[list[Target]]:
+    """The targets ``chosen`` as chains, in the order of :data:`TARGETS`: each
+    target after the one it calls (when that is chosen too)."""
+    chains, chain_of = [], {}
+    for target in chosen:
+        if target.calls in chain_of:
+            chain_of[target.calls].append(target)
+            chain_of[target.name] = chain_of[target.calls]
+        else:
+            chains.append([target])
+            chain_of[target.name] = chains[-1]
+    return chains
+
+
+def _compile_in_processes(chains, jobs, progress) -> list[Compiled]:
+    """The chains in ``jobs`` fresh processes (spawned: no numba state is
+    shared), the longest first; a new chain starts as one finishes. An
+    interrupt or a failure ends the processes at once."""
+    total = sum(map(len, chains))
+    waiting = sorted(chains, key=len, reverse=True)
+    finished = queue.Queue()
+    running, done = {}, []
+    pool = multiprocessing.get_context("spawn").Pool(jobs, _ignore_interrupts)
+    try:
+        while waiting or running:
+            while waiting and len(running) < jobs:
+                names = tuple(target.name for target in waiting.pop(0))
+                running[names] = pool.apply_async(_compile_chain, (names,), callback=finished.put,
+                                                  error_callback=finished.put)
+                if progress is not None:
+                    progress(len(done), total, ", ".join(name for chain in running for name in chain))
+            result = finished.get()
+            if isinstance(result, BaseException):
+                raise result
+            done += result
+            running.pop(tuple(entry.name for entry in result))
+    finally:
+        pool.terminate()
+        pool.join()
     return done
 
 
