@@ -5,10 +5,40 @@ The default run (``pytest -q``) leaves out the tests marked ``slow``
 (convergence orders, fine meshes, long ensembles, the engine's entry points
 that only they compile); ``pytest -q -m slow`` runs those (pyproject.toml;
 .ci/run with RUBBERSHEET_CI_SLOW=1 runs both).
+
+The tests run in one process per core (pytest-xdist, ``-n auto`` in
+pyproject.toml). Before the whole suite's workers start, the engines it uses
+compile in as many processes (:func:`pytest_sessionstart`): each worker
+would otherwise compile the same ones at once.
 """
 
 import pytest
 from support.scenarios import two_cars
+
+DEFAULT_SET_ENGINES = ("dop853_membrane", "dop853_membrane_batch", "dopri_membrane", "dop853_grid",
+                       "schwarzschild_geodesic", "vehicle_geodesic")
+"""The targets of ``rubbersheet compile`` the default set runs; the slow set
+runs them all (tests/engine/test_entry_points.py the other four)."""
+
+
+def pytest_sessionstart(session):
+    """In the controller of a parallel run of the whole suite (no paths given),
+    compile the engines its marks select, one process per worker."""
+    config = session.config
+    workers = getattr(config.option, "numprocesses", None) or 0
+    whole_suite = config.args_source is pytest.Config.ArgsSource.TESTPATHS
+    if hasattr(config, "workerinput") or workers < 2 or not whole_suite:
+        return
+    from rubbersheet.api.precompile import compile_engines
+
+    names = None if config.option.markexpr == "slow" else DEFAULT_SET_ENGINES
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    reporter.write_line(f"compiling the engines in {workers} processes: rubbersheet compile "
+                        f"{' '.join(names or ['(all)'])}")
+    done = compile_engines(names, jobs=workers)
+    compiled = [entry for entry in done if entry.compiled]
+    reporter.write_line(f"compiled {len(compiled)} of {len(done)} "
+                        f"({sum(entry.seconds for entry in compiled):.0f} s in all)")
 
 TWO_CARS = two_cars(5.0)
 """Two coupled cars (heavy and light) on the paper's D = 13.9 cm sheet for 5 s."""

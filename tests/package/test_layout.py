@@ -138,3 +138,17 @@ def test_python_dash_m_is_the_command():
     by_module = subprocess.run([sys.executable, "-m", "rubbersheet", "cite"], capture_output=True, text=True)
     assert by_module.returncode == 0
     assert "Field-mediated locomotor dynamics" in by_module.stdout
+
+
+def test_the_installed_command_runs_the_same_main_as_python_m():
+    """The console script and ``python -m rubbersheet`` both call ``cli.main``
+    (the figure worker's early start, the exit without a last collection)."""
+    from importlib.metadata import entry_points
+
+    from rubbersheet import cli
+
+    (script,) = [e for e in entry_points(group="console_scripts") if e.name == "rubbersheet"]
+    assert script.load() is cli.main
+    tree = ast.parse((PACKAGE / "__main__.py").read_text())
+    calls = [node.func.id for node in ast.walk(tree) if isinstance(node, ast.Call) and isinstance(node.func, ast.Name)]
+    assert calls == ["main"]
