@@ -190,7 +190,7 @@ def observe_samples(times, states, shared, run, out):
 def dopri_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                    first_step):
     """:func:`rubbersheet.engine.dopri.integrate` of :func:`membrane_rhs` and the system's events."""
-    return dopri.integrate(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dopri.integrate_inlined(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
                            atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -198,7 +198,7 @@ def dopri_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, termina
 def dopri_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                first_step):
     """:func:`rubbersheet.engine.dopri.integrate` of :func:`grid_rhs` and the system's events."""
-    return dopri.integrate(grid_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dopri.integrate_inlined(grid_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
                            atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -206,7 +206,7 @@ def dopri_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, m
 def dop853_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                     first_step):
     """:func:`rubbersheet.engine.dop853.integrate` of :func:`membrane_rhs` and the system's events."""
-    return dop853.integrate(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dop853.integrate_inlined(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
                             atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -214,7 +214,7 @@ def dop853_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, termin
 def dop853_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                 first_step):
     """:func:`rubbersheet.engine.dop853.integrate` of :func:`grid_rhs` and the system's events."""
-    return dop853.integrate(grid_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dop853.integrate_inlined(grid_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
                             atol, terminal, max_steps, event_tol, first_step)
 
 

@@ -47,7 +47,7 @@ import numba as nb
 import numpy as np
 
 from . import dopri as _dopri
-from .dopri import (_INLINE, RESULT_FIELDS, STATUS, Solution, _copy, before_trial, make_accept_step,
+from .dopri import (_INLINE, RESULT_FIELDS, STATUS, Solution, _copy, before_trial, called, make_accept_step,
                     make_after_trial, make_batch, make_integrate, make_solve, next_step, no_events)
 
 __all__ = ["RESULT_FIELDS", "STATUS", "Solution", "integrate", "integrate_batch",
@@ -367,7 +367,11 @@ def _trial_error(rhs, t, y, ynew, k, h, atol_v, rtol_v, shared, run):
     return err, 1
 
 
-integrate = make_integrate(scratch, _stages, _trial_error, after_trial, _accept_step, N_STAGES, N_STAGES - 1, 8.0)
+integrate_inlined = make_integrate(scratch, _stages, _trial_error, after_trial, _accept_step, N_STAGES,
+                                   N_STAGES - 1, 8.0)
+"""Adaptive DOP853 from (t0, y0) to t_end (dopri.make_integrate; module
+docstring), inlined into its caller: for a cached caller that names its rhs."""
+integrate = called(integrate_inlined)
 """Adaptive DOP853 from (t0, y0) to t_end (dopri.make_integrate; module docstring)."""
 
 

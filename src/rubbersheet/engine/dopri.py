@@ -62,6 +62,7 @@ are already C-contiguous float64 (a different layout or dtype, a bool vs int
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -642,7 +643,23 @@ def make_integrate(scratch, stages, trial_error, after_trial, accept_step, fsal,
     return integrate
 
 
-integrate = make_integrate(_scratch, _stages, _trial_error, _after_trial, _accept_step, FSAL, FSAL, 5.0)
+integrate_inlined = make_integrate(_scratch, _stages, _trial_error, _after_trial, _accept_step, FSAL, FSAL, 5.0)
+"""Adaptive dopri5 from (t0, y0) to t_end (module docstring), inlined into
+its caller: for a cached caller that names its rhs (engine.builtin,
+spacetime.cached)."""
+
+
+def called(inlined):
+    """The function of an ``inline="always"`` dispatcher compiled to be called:
+    a compiled caller (a batch's ``prange``) then calls one copy of it, compiled
+    once per (rhs, events, argument types), instead of numba copying its whole
+    IR into the caller (that made a user kernel's batch compile some 40 s)."""
+    dispatcher = nb.njit(cache=_CACHE, error_model="numpy")(inlined.py_func)
+    functools.update_wrapper(dispatcher, inlined.py_func)
+    return dispatcher
+
+
+integrate = called(integrate_inlined)
 """Adaptive dopri5 from (t0, y0) to t_end (module docstring)."""
 
 

@@ -29,7 +29,7 @@ def schwarzschild_rhs(s, y, shared, run, dydt):
 @nb.njit(cache=True, error_model="numpy")
 def schwarzschild_integrate(y0, s0, s1, shared, run, ts, rtol, atol, terminal, max_steps, event_tol,
                             first_step):
-    return dopri.integrate(schwarzschild_rhs, spec_events, y0, s0, s1, shared, run, ts, rtol, atol,
+    return dopri.integrate_inlined(schwarzschild_rhs, spec_events, y0, s0, s1, shared, run, ts, rtol, atol,
                            terminal, max_steps, event_tol, first_step)
 
 
@@ -46,7 +46,7 @@ def axisymmetric_rhs(s, y, shared, run, dydt):
 @nb.njit(cache=True, error_model="numpy")
 def axisymmetric_integrate(y0, s0, s1, shared, run, ts, rtol, atol, terminal, max_steps, event_tol,
                            first_step):
-    return dopri.integrate(axisymmetric_rhs, spec_events, y0, s0, s1, shared, run, ts, rtol, atol,
+    return dopri.integrate_inlined(axisymmetric_rhs, spec_events, y0, s0, s1, shared, run, ts, rtol, atol,
                            terminal, max_steps, event_tol, first_step)
 
 
