@@ -5,7 +5,8 @@ samples, batch, wrapper) run on both modules (parameter ``M``); the DOP853
 specific ones are in test_dop853.py; both take their shared right-hand sides
 from support/odes.py.
 Few distinct right-hand sides, so few numba specialisations: each (rhs,
-events, argument types) combination compiles ``integrate`` once (~2-3 s).
+events, argument types) combination compiles ``integrate`` once (7-10 s);
+the file runs in one test process (``--dist loadfile``), so once in all.
 """
 
 import math

@@ -36,7 +36,7 @@ dense output and interpolant), and :func:`integrate_batch` / :func:`solve`,
 built around this module's integrator (``make_batch``, ``make_solve``).
 
 Compile time, per (rhs, events, argument types) combination as for dopri5:
-``integrate`` ~3 s, ``integrate_batch`` ~4 s more (a little less than dopri5).
+``integrate`` 8-10 s, ``integrate_batch`` about 10 s more (2026-12-22).
 """
 
 from __future__ import annotations

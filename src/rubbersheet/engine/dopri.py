@@ -55,7 +55,10 @@ Each run is computed exactly as a lone :func:`integrate` call: results are
 bit-identical and independent of the number of threads.
 
 Compile time: every (rhs, events, argument types) combination compiles
-``integrate`` (~2 s), ``integrate_batch`` adds ~3 s more. Pass arrays that
+``integrate`` (7-9 s on the 2-core development machine, 2026-12-22);
+``integrate_batch`` calls that same compiled ``integrate`` (not inlined:
+numba would copy, type and lower the whole integrator again in its
+``prange``) and adds about 10 s more. Pass arrays that
 are already C-contiguous float64 (a different layout or dtype, a bool vs int
 ``terminal``, scalar vs array tolerances each give one more compilation).
 """
