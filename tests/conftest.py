@@ -4,7 +4,7 @@ small two-car scenario, a command-line runner and a temporary output folder.
 The default run (``pytest -q``) leaves out the tests marked ``slow``
 (convergence orders, fine meshes, long ensembles, the engine's entry points
 that only they compile); ``pytest -q -m slow`` runs those (pyproject.toml;
-.ci/run with RUBBERSHEET_CI_SLOW=1 runs both).
+.ci/run runs both).
 
 The tests run in one process per core (pytest-xdist, ``-n auto`` in
 pyproject.toml). Before the whole suite's workers start, the engines it uses
