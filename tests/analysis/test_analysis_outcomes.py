@@ -130,3 +130,21 @@ def test_fit_flags_an_estimate_at_a_bound_of_its_search(tmp_path):
     assert "bound of the search" in stopped["reason"]
     human = runner.invoke(app, args)
     assert "(at the search bound)" in human.stdout and "not an estimate" in " ".join(human.stderr.split())
+
+
+def test_every_vehicles_stopper_in_one_pass_is_each_ones_stopped_by():
+    """stoppers (one pass) gives what stopped_by gives vehicle by vehicle:
+    the first vehicle whose event ended the run at a running one's t_end."""
+    import numpy as np
+
+    from rubbersheet.analysis.orbits import final_outcomes, stopped_by, stoppers
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n = int(rng.integers(1, 12))
+        outcomes = list(rng.choice(["running", "cap", "frame", "contact"], n, p=[0.55, 0.15, 0.15, 0.15]))
+        t_end = rng.choice([5.0, 7.5, 10.0, math.nan], n)  # ties, and NaN that equals nothing
+        expected = [stopped_by(outcomes, t_end, i) for i in range(n)]
+        assert stoppers(outcomes, t_end) == expected
+        assert final_outcomes(outcomes, t_end) == ["stopped" if e else o for o, e in zip(outcomes, expected)]
+    assert stoppers(["running", "frame", "cap"], [10.0, 10.0, 10.0]) == [(1, "frame"), None, None]

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import rubbersheet as rs
+from rubbersheet.analysis.orbits import final_outcomes
 from rubbersheet.engine import noise as noise_mod
 from rubbersheet.engine import simulate as simulate_mod
 from rubbersheet.engine import spec
@@ -219,8 +220,9 @@ def test_a_sweep_over_the_integrator_gives_what_simulate_gives():
         scenario = scenario_mod.from_document(doc)
         run, _, _ = simulate_scenario(scenario)
         alone = measures.empty_results(1, 2, len(sweep.separation_times), False)
+        outcomes = final_outcomes(run.outcome, run.t_end)
         for k, setup in enumerate(scenario.vehicles):
-            measures.fill_vehicle(alone, 0, k, run, k, setup.r0)
+            measures.fill_vehicle(alone, 0, k, run, k, setup.r0, outcomes)
         for name in ("t_end", "r_min", "r_max", "n_periapsides", "precession_deg", "n_steps"):
             np.testing.assert_array_equal(result.arrays[name][row], alone[name][0], err_msg=name)
         steps.append(tuple(run.n_steps))

@@ -75,7 +75,17 @@ def stopped_by(outcomes, t_end, i: int):
     return None
 
 
-def final_outcome(outcomes, t_end, i: int) -> str:
-    """The outcome of vehicle ``i`` as reported: the engine's, or ``stopped``
+def stoppers(outcomes, t_end) -> list:
+    """:func:`stopped_by` of every vehicle, in one pass over them (calling it
+    for each is quadratic in the vehicles: 0.2 s for 1000 independent runs)."""
+    first = {}  # t_end -> the first vehicle (and event) that ended there
+    for j, event in enumerate(outcomes):
+        if event != "running":
+            first.setdefault(float(t_end[j]), (j, event))
+    return [first.get(float(t_end[i])) if event == "running" else None for i, event in enumerate(outcomes)]
+
+
+def final_outcomes(outcomes, t_end) -> list[str]:
+    """The outcome of each vehicle as reported: the engine's, or ``stopped``
     (see :func:`stopped_by`)."""
-    return "stopped" if stopped_by(outcomes, t_end, i) else outcomes[i]
+    return ["stopped" if stop else event for event, stop in zip(outcomes, stoppers(outcomes, t_end))]

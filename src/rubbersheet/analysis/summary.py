@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import __version__
 from ..physics.speed import describe as describe_law
-from .orbits import count_periapsides, final_outcome, precession_per_period, stopped_by
+from .orbits import count_periapsides, precession_per_period, stoppers
 
 
 SATURATION_TOLERANCE = 1e-9   # relative: a speed this close to a motor limit is at it
@@ -46,15 +46,16 @@ def summarize(run, names, duration: float, output: str = "", speeds=None) -> dic
     motor limits, m/s), saturated and saturated_fraction (of the samples at
     a limit)."""
     vehicles = []
+    stops = stoppers(run.outcome, run.t_end)
     for i, name in enumerate(names):
         r = np.hypot(run.states[:, i, 0], run.states[:, i, 1])
         r = r[np.isfinite(r)]
         r_final = math.hypot(*run.final[i, :2])
         extremes = np.concatenate([r, [r_final], run.apsides[i][:, 1]])
         precession = precession_per_period(run.apsides[i])
-        stop = stopped_by(run.outcome, run.t_end, i)
+        stop = stops[i]
         vehicles.append(dict(
-            name=str(name), outcome=final_outcome(run.outcome, run.t_end, i),
+            name=str(name), outcome="stopped" if stop else run.outcome[i],
             stopped_by=None if stop is None else dict(vehicle=str(names[stop[0]]), event=stop[1]),
             t_end=float(run.t_end[i]), r_final=r_final,
             r_min=float(extremes.min()), r_max=float(extremes.max()),

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..analysis.orbits import clean_apsides, final_outcome, precession_per_period
+from ..analysis.orbits import clean_apsides, final_outcomes, precession_per_period
 from ..engine.simulate import OUTCOMES as ENGINE_OUTCOMES
 
 #: Codes of the ``outcome`` variable; ``invalid``: the point's scenario was
@@ -107,14 +107,15 @@ def eccentricity_half_life(apsides: np.ndarray, cleaned: bool = False) -> float:
     return math.inf if slope == 0 else -math.log(2.0) / slope
 
 
-def fill_vehicle(out: dict, row: int, k: int, run, i: int, r0: float) -> None:
-    """Per-vehicle measures of vehicle ``i`` of ``run`` into ``out[name][row, k]``."""
+def fill_vehicle(out: dict, row: int, k: int, run, i: int, r0: float, outcomes) -> None:
+    """Per-vehicle measures of vehicle ``i`` of ``run`` into ``out[name][row, k]``;
+    ``outcomes``: the run's :func:`~rubbersheet.analysis.orbits.final_outcomes`."""
     aps = run.apsides[i]
     kept = clean_apsides(aps)
     r_final = math.hypot(run.final[i, 0], run.final[i, 1])
     extremes = np.concatenate([[r0, r_final], aps[:, 1]])
     precession = precession_per_period(aps)
-    out["outcome"][row, k] = OUTCOMES.index(final_outcome(run.outcome, run.t_end, i))
+    out["outcome"][row, k] = OUTCOMES.index(outcomes[i])
     out["t_end"][row, k] = run.t_end[i]
     out["r_min"][row, k] = extremes.min()
     out["r_max"][row, k] = extremes.max()
@@ -164,8 +165,9 @@ def fill_ensemble(out: dict, row: int, k: int, run, columns, r0: float) -> None:
     trials where a measure exists, its spread, the trial counts; the outcome
     is the most frequent one (ties: the first in ``OUTCOMES``)."""
     trials = empty_results(len(columns), 1, 0, ensemble=True)
+    outcomes = final_outcomes(run.outcome, run.t_end)
     for m, i in enumerate(columns):
-        fill_vehicle(trials, m, 0, run, i, r0)
+        fill_vehicle(trials, m, 0, run, i, r0, outcomes)
     for name in ("t_end", "r_min", "r_max", "n_periapsides", "precession_deg", "half_life"):
         v = trials[name][:, 0].astype(float)
         v = v[np.isfinite(v)]

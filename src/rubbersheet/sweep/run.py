@@ -42,6 +42,7 @@ import numpy as np
 import xarray as xr
 
 from .. import __version__
+from ..analysis.orbits import final_outcomes
 from ..engine.spec import RunOptions, RunSpec, run as run_spec, run_ensemble as run_spec_ensemble
 from ..io.files import atomic_path
 from ..io.scenario import ScenarioError
@@ -182,8 +183,9 @@ def _run_lone(out: dict, lone: dict, pending: dict) -> None:
         setups = tuple(setup for _, _, setup in rows)
         with _dynamic_schedule():
             run = run_spec(RunSpec(membrane, setups, options))
+        outcomes = final_outcomes(run.outcome, run.t_end)
         for m, (row, k, setup) in enumerate(rows):
-            measures.fill_vehicle(out, row, k, run, m, setup.r0)
+            measures.fill_vehicle(out, row, k, run, m, setup.r0, outcomes)
             if row in pending:
                 pending[row][1][k] = (run.times, run.states[:, m, :2], run.final[m, :2], run.t_end[m])
 
@@ -204,8 +206,9 @@ def _coupled_point(out: dict, row: int, sweep: Sweep, scenario) -> None:
     """A coupled point: one engine call, its vehicles' and pairs' measures."""
     setups = scenario.vehicles
     run = run_spec(scenario.spec)
+    outcomes = final_outcomes(run.outcome, run.t_end)
     for k, setup in enumerate(setups):
-        measures.fill_vehicle(out, row, k, run, k, setup.r0)
+        measures.fill_vehicle(out, row, k, run, k, setup.r0, outcomes)
     touches = [float(c[0]) for c in getattr(run, "contacts", None) or ()]
     contact = min(touches) if touches else float(run.t_end[0]) if "contact" in run.outcome else math.nan
     measures.fill_pairs(out, row, run.times, scenario.sample_rate, run.states[:, :, :2],
