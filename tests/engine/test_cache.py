@@ -115,3 +115,70 @@ def test_the_cache_stamp_follows_every_compiled_source(tmp_path, monkeypatch):
         monkeypatch.undo()
         jitcache.fingerprint.cache_clear()
     assert jitcache.fingerprint() == before
+
+
+# A cached function of the physics layer, in a fresh process: where its cache
+# index is, and numba's statistics.
+READ_ONLY_SCRIPT = """
+import json
+from rubbersheet import Membrane
+from rubbersheet.physics import greens, jitcache
+greens.bare_height_at(0.5, Membrane.preset("paper-D13.9").sheet)
+f = greens.bare_height_at
+print(json.dumps([sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()),
+                  str(jitcache.cache_index(f))]))
+"""
+
+
+def test_a_read_only_install_caches_in_the_users_cache_folder(tmp_path):
+    """Where numba cannot write beside the sources (a system-wide or read-only
+    install: here a file stands where each ``__pycache__`` folder would go,
+    which binds root too, unlike permissions), the compiled code goes to the
+    user's cache folder (XDG_CACHE_HOME), stamped with the sources'
+    fingerprint like the in-tree cache, and a second process loads it."""
+    import shutil
+
+    site = tmp_path / "site"
+    shutil.copytree(Path(rubbersheet.__file__).parent, site / "rubbersheet",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    for folder in (site / "rubbersheet").rglob("*"):
+        if folder.is_dir():
+            (folder / "__pycache__").write_text("not a folder: nothing can be written here\n")
+    env = {key: value for key, value in os.environ.items() if key != "NUMBA_CACHE_DIR"}
+    env.update(PYTHONPATH=str(site), XDG_CACHE_HOME=str(tmp_path / "user-cache"), PYTHONDONTWRITEBYTECODE="1")
+
+    def run():
+        done = subprocess.run([sys.executable, "-c", READ_ONLY_SCRIPT], capture_output=True, text=True,
+                              env=env, cwd=tmp_path, timeout=600)
+        assert done.returncode == 0, done.stderr
+        return json.loads(done.stdout.strip().splitlines()[-1])
+
+    hits, misses, index = run()
+    assert (hits, misses) == (0, 1)
+    assert Path(index).is_file() and Path(index).is_relative_to(tmp_path / "user-cache"), index
+    hits, misses, again = run()
+    assert (hits, misses) == (1, 0) and again == index
+    with open(site / "rubbersheet" / "physics" / "membrane.py", "a") as source:  # another file of the layer
+        source.write("# edited\n")
+    assert run()[:2] == [0, 1]  # the fingerprint changed: compiled again
+    assert not any(p.is_dir() for p in site.rglob("__pycache__"))
+
+
+def _tiny_batch_stats():
+    """A two-run batch (DOP853, rtol 1e-9) and numba's cache statistics of its entry point."""
+    from rubbersheet import Membrane
+
+    field, car = MembraneField(Membrane.preset("paper-flat")), Vehicle.preset("paper-heavy")
+    simulate(field, [car] * 2, [(0.6, 0.0, 1.5), (0.5, 0.0, 1.4)], 0.5, rtol=1e-9, coupled=False)
+    f = builtin.dop853_membrane_batch
+    return sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values())
+
+
+def test_a_dask_worker_process_loads_the_engine_from_the_disk_cache():
+    from distributed import Client, LocalCluster
+
+    _tiny_batch_stats()  # compiles and stores here, unless an earlier process did
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        hits, misses = client.submit(_tiny_batch_stats, pure=False).result(timeout=300)
+    assert (hits, misses) == (1, 0)
