@@ -14,6 +14,10 @@ The same 1000 independent 120 s runs as ``bench_engine.py`` (the heavy car on
    paper-D13.9, ``benchmarks/bench_sweep.py``'s grid) against the engine's
    batch of the same 1000 starts.
 
+The commands are also timed with 10 runs (100 sweep points), so that the
+start-up (the same for any number of runs) and the cost of each further run
+are told apart.
+
 and the naive SciPy of ``bench_engine.py`` (a pure-Python right-hand side in
 ``solve_ivp``) on a few runs. It prints each front door's time per run and
 its ratio to SciPy (the goal: at least 1000x) and to the engine (the goal for
@@ -82,24 +86,26 @@ def command_seconds(args, out, repeat):
 
 
 def sweep_figures(folder, repeat):
-    """Per-run seconds of ``rubbersheet sweep`` of 1000 points (10 r0 x 100
-    headings, bench_sweep.py's grid), and of the engine's batch of the same
-    starts; and the number of points."""
+    """``rubbersheet sweep`` of 1000 points (10 r0 x 100 headings,
+    bench_sweep.py's grid): seconds per point, per further point (against 100
+    points), for 100 points, and the engine's seconds per run of the same starts."""
     from bench_sweep import AXES
 
     from rubbersheet.sweep.presets import single_car_base, sweep_text
 
-    path = Path(folder) / "sweep.toml"
-    path.write_text(sweep_text("bench", single_car_base("paper-D13.9"), AXES.format(n_r=10, lo=0.35)))
+    walls = {}
+    for n_r in (1, 10):  # 100 and 1000 points: the difference is the per-run cost
+        path = Path(folder) / f"sweep-{n_r}.toml"
+        path.write_text(sweep_text("bench", single_car_base("paper-D13.9"), AXES.format(n_r=n_r, lo=0.35)))
+        walls[n_r] = command_seconds([sys.executable, "-m", "rubbersheet", "sweep", str(path)],
+                                     lambda k: Path(folder) / f"sweep-{n_r}-{k}.nc", repeat)
     r0 = np.linspace(0.35, 0.85, 10)
     heading = np.linspace(60.0, 120.0, 100)
     y0s = np.array([initial_state(r, 0.0, math.radians(h)) for r in r0 for h in heading])
-    wall = command_seconds([sys.executable, "-m", "rubbersheet", "sweep", str(path)],
-                           lambda k: Path(folder) / f"sweep-{k}.nc", repeat) / len(y0s)
     field = MembraneField(Membrane.preset("paper-D13.9"))
     engine_per_run(field, y0s[:2])
     engine = min(engine_per_run(field, y0s) for _ in range(repeat))
-    return wall, engine, len(y0s)
+    return walls[10] / 1000, (walls[10] - walls[1]) / 900, walls[1], engine
 
 
 def main(n_runs=1000, n_scipy=10, repeat=3):
@@ -121,16 +127,26 @@ def main(n_runs=1000, n_scipy=10, repeat=3):
             api = min(api_per_run(y0s, rate) for _ in range(repeat))
             scenario = Path(folder) / f"runs-{rate:g}hz.toml"
             scenario.write_text(scenario_text(y0s, rate))
-            cli = command_seconds([sys.executable, "-m", "rubbersheet", "simulate", str(scenario)],
-                                  lambda k: Path(folder) / f"out-{rate:g}-{k}", repeat) / n_runs
-            figures.update({f"api_{rate:g}hz_ms": api * 1e3, f"cli_{rate:g}hz_ms": cli * 1e3})
+            few = Path(folder) / f"runs-{rate:g}hz-10.toml"
+            few.write_text(scenario_text(y0s[:10], rate))
+            walls = [command_seconds([sys.executable, "-m", "rubbersheet", "simulate", str(path)],
+                                     lambda k: Path(folder) / f"out-{path.stem}-{k}", repeat)
+                     for path in (few, scenario)]
+            cli, marginal = walls[1] / n_runs, (walls[1] - walls[0]) / (n_runs - 10)
+            figures.update({f"api_{rate:g}hz_ms": api * 1e3, f"cli_{rate:g}hz_ms": cli * 1e3,
+                            f"cli_{rate:g}hz_marginal_ms": marginal * 1e3, f"cli_{rate:g}hz_10_runs_s": walls[0]})
             print(f"{rate:g} Hz samples: API {api * 1e3:.4f} ms per run ({scipy / api:.0f}x SciPy, "
                   f"{api / engine:.1f}x the engine); rubbersheet simulate {cli * 1e3:.4f} ms per run "
-                  f"({scipy / cli:.0f}x SciPy, {cli / engine:.1f}x the engine)")
-        sweep, sweep_engine, size = sweep_figures(folder, repeat)
-    figures.update(sweep_ms=sweep * 1e3, sweep_engine_ms=sweep_engine * 1e3)
-    print(f"rubbersheet sweep ({size} points on paper-D13.9): {sweep * 1e3:.4f} ms per run against the "
-          f"engine's {sweep_engine * 1e3:.4f} ms for the same starts: {sweep / sweep_engine:.1f}x")
+                  f"({scipy / cli:.0f}x SciPy, {cli / engine:.1f}x the engine), of which "
+                  f"{walls[0]:.2f} s for 10 runs and {marginal * 1e3:.4f} ms for each further run "
+                  f"({scipy / marginal:.0f}x SciPy, {marginal / engine:.1f}x the engine)")
+        sweep, marginal, hundred, sweep_engine = sweep_figures(folder, repeat)
+    figures.update(sweep_ms=sweep * 1e3, sweep_marginal_ms=marginal * 1e3, sweep_100_points_s=hundred,
+                   sweep_engine_ms=sweep_engine * 1e3)
+    print(f"rubbersheet sweep (1000 points on paper-D13.9): {sweep * 1e3:.4f} ms per run against the "
+          f"engine's {sweep_engine * 1e3:.4f} ms for the same starts: {sweep / sweep_engine:.1f}x; "
+          f"{hundred:.2f} s for 100 points and {marginal * 1e3:.4f} ms for each further point "
+          f"({marginal / sweep_engine:.1f}x the engine)")
     print(json.dumps(figures))
 
 
