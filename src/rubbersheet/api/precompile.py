@@ -11,7 +11,8 @@ compiled or came from the cache, and how long that took.
 
 numba compiles on one core. With ``jobs`` above one the targets compile in
 that many fresh processes at once, each a chain of targets (a batch after
-the one-run entry points it calls, which it would otherwise compile again);
+the one-run target whose compiled code it calls or shares, which it would
+otherwise compile again);
 numba's cache is written file by file with an atomic rename, so the
 processes share it safely.
 """
@@ -34,7 +35,10 @@ import numpy as np
 class Target:
     """A group of entry points called ``name``: its numba dispatchers
     (``dispatchers()``), the small run (``warm_up()``) that reaches them, and
-    the target whose entry points they call (``calls``), compiled first."""
+    the target to compile before it in the same process (``calls``): the grid
+    batches call that target's entry point, the membrane's batches (lanes)
+    share its right-hand sides, observer and Green's functions (some 10 s of
+    compiling they would otherwise repeat)."""
 
     name: str
     dispatchers: Callable[[], Sequence]
