@@ -64,3 +64,39 @@ def test_with_jobs_the_chains_compile_in_other_processes(monkeypatch):
 def test_jobs_must_be_a_whole_number_of_at_least_one(jobs):
     with pytest.raises(ValueError, match=rf"compile: jobs must be a whole number of at least 1, not {jobs!r}"):
         precompile.compile_engines(["dop853_membrane"], jobs=jobs)
+
+
+def test_ctrl_c_during_a_parallel_compile_ends_its_processes_in_one_line(tmp_path):
+    """SIGINT to ``rubbersheet compile --jobs 2`` while it compiles (an empty
+    cache): exit 130, one line after the progress lines, and no process of
+    it left (they carry the parent's environment: a marker finds them)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    marker = f"RUBBERSHEET_TEST_MARKER_{os.getpid()}"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), marker: "1"}
+    command = subprocess.Popen([sys.executable, "-m", "rubbersheet", "compile", "--jobs", "2",
+                                "schwarzschild_geodesic", "vehicle_geodesic"], env=env, text=True,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    started = [command.stderr.readline() for _ in range(2)]  # both chains started (each takes 10-20 s)
+    time.sleep(1.0)  # the processes spawned and compiling
+    command.send_signal(signal.SIGINT)
+    _, stderr = command.communicate(timeout=60)
+    lines = [line for line in "".join(started).splitlines() + stderr.splitlines() if line.strip()]
+    assert command.returncode == 130, stderr
+    assert "Traceback" not in stderr and lines[-1].startswith("interrupted"), lines
+    assert all(line.startswith("rubbersheet: compiling") for line in lines[:-1]), lines
+    time.sleep(0.5)
+    left = [p for p in Path("/proc").glob("[0-9]*") if _has(p / "environ", marker)]
+    assert not left, left
+
+
+def _has(environ, marker):
+    try:
+        return marker.encode() in environ.read_bytes()
+    except OSError:  # gone, or not ours to read
+        return False
