@@ -12,9 +12,8 @@ compiled or came from the cache, and how long that took.
 numba compiles on one core. With ``jobs`` above one the targets compile in
 that many fresh processes at once, each a chain of targets (a batch after
 the one-run target whose compiled code it calls or shares, which it would
-otherwise compile again);
-numba's cache is written file by file with an atomic rename, so the
-processes share it safely.
+otherwise compile again); numba's cache is written file by file with an
+atomic rename, so the processes share it safely.
 """
 
 from __future__ import annotations
@@ -174,7 +173,7 @@ def compile_engines(names: Optional[Sequence[str]] = None,
     if min(jobs, len(chains)) > 1:
         done = _compile_in_processes(chains, min(jobs, len(chains)), progress)
     else:
-        done = _compile_here(chosen, progress, 0, len(chosen))
+        done = _compile_here(chosen, progress)
     if progress is not None:
         progress(len(chosen), len(chosen), "")
     return sorted(done, key=lambda entry: TARGET_NAMES.index(entry.name))
@@ -188,7 +187,7 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-def _compile_here(chosen, progress=None, done_before=0, total=0) -> list[Compiled]:
+def _compile_here(chosen, progress=None) -> list[Compiled]:
     """Compile the targets ``chosen`` in this process, in order, timed."""
     from ..engine import builtin
 
@@ -196,7 +195,7 @@ def _compile_here(chosen, progress=None, done_before=0, total=0) -> list[Compile
     with builtin.quiet():
         for k, target in enumerate(chosen):
             if progress is not None:
-                progress(done_before + k, total, target.name)
+                progress(k, len(chosen), target.name)
             dispatchers = target.dispatchers()
             misses = _misses(dispatchers)
             start = time.perf_counter()
