@@ -22,11 +22,11 @@ runs them all (tests/engine/test_entry_points.py the other four)."""
 
 
 def pytest_sessionstart(session):
-    """In the controller of a parallel run of the whole suite (no paths given),
-    compile the engines its marks select, one process per worker."""
+    """In the controller of a parallel run of the whole suite (no paths, no
+    ``-k``), compile the engines its marks select, one process per worker."""
     config = session.config
     workers = getattr(config.option, "numprocesses", None) or 0
-    whole_suite = config.args_source is pytest.Config.ArgsSource.TESTPATHS
+    whole_suite = config.args_source is pytest.Config.ArgsSource.TESTPATHS and not config.option.keyword
     if hasattr(config, "workerinput") or workers < 2 or not whole_suite:
         return
     from rubbersheet.api.precompile import compile_engines
