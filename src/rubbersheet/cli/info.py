@@ -44,7 +44,7 @@ def compile_engines(
     For a cluster, a container image, or the one wait a lab chooses: later
     processes (and sweep workers) load them from numba's cache in under a
     second. Writes nothing but that cache. numba compiles on one core, so the
-    targets compile in one process per core at once (``--jobs``).
+    targets compile in one process per core at once (--jobs).
     """
     import time
 
