@@ -65,7 +65,6 @@ are already C-contiguous float64 (a different layout or dtype, a bool vs int
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -657,9 +656,7 @@ def called(inlined):
     a compiled caller (a batch's ``prange``) then calls one copy of it, compiled
     once per (rhs, events, argument types), instead of numba copying its whole
     IR into the caller (that made a user kernel's batch compile some 40 s)."""
-    dispatcher = nb.njit(cache=_CACHE, error_model="numpy")(inlined.py_func)
-    functools.update_wrapper(dispatcher, inlined.py_func)
-    return dispatcher
+    return nb.njit(cache=_CACHE, error_model="numpy")(inlined.py_func)  # (numba copies its name and doc)
 
 
 integrate = called(integrate_inlined)
