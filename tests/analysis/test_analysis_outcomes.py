@@ -132,12 +132,23 @@ def test_fit_flags_an_estimate_at_a_bound_of_its_search(tmp_path):
     assert "(at the search bound)" in human.stdout and "not an estimate" in " ".join(human.stderr.split())
 
 
+def stopped_by(outcomes, t_end, i):
+    """The definition, vehicle by vehicle: the first vehicle whose event ended
+    the run at running vehicle i's t_end (the quadratic code stoppers replaced)."""
+    if outcomes[i] != "running":
+        return None
+    for j, event in enumerate(outcomes):
+        if event != "running" and t_end[j] == t_end[i]:
+            return j, event
+    return None
+
+
 def test_every_vehicles_stopper_in_one_pass_is_each_ones_stopped_by():
     """stoppers (one pass) gives what stopped_by gives vehicle by vehicle:
     the first vehicle whose event ended the run at a running one's t_end."""
     import numpy as np
 
-    from rubbersheet.analysis.orbits import final_outcomes, stopped_by, stoppers
+    from rubbersheet.analysis.orbits import final_outcomes, stoppers
 
     rng = np.random.default_rng(3)
     for _ in range(200):

@@ -58,26 +58,18 @@ def count_periapsides(apsides: np.ndarray) -> int:
     return int(np.sum(apsides[:, 3] > 0)) if len(apsides) else 0
 
 
-def stopped_by(outcomes, t_end, i: int):
-    """``(j, event)`` when vehicle ``i`` was still going but its run ended
-    because vehicle ``j`` met ``event`` (``cap``, ``frame`` or ``contact``) at
-    the same instant, as a coupled run ends for all; else None.
+def stoppers(outcomes, t_end) -> list:
+    """For each vehicle, ``(j, event)`` when it was still going but its run
+    ended because vehicle ``j`` (the first such) met ``event`` (``cap``,
+    ``frame`` or ``contact``) at the same instant, as a coupled run ends for
+    all; else None.
 
     Its outcome is then ``stopped`` (docs/scenario.md): it did not reach the
     end. Independent runs end one by one, so a vehicle that ran to the end
-    has a later ``t_end`` than one stopped by an event.
+    has a later ``t_end`` than one stopped by an event. One pass over the
+    vehicles (asking vehicle by vehicle was quadratic: 0.2 s for 1000
+    independent runs).
     """
-    if outcomes[i] != "running":
-        return None
-    for j, event in enumerate(outcomes):
-        if event != "running" and t_end[j] == t_end[i]:
-            return j, event
-    return None
-
-
-def stoppers(outcomes, t_end) -> list:
-    """:func:`stopped_by` of every vehicle, in one pass over them (calling it
-    for each is quadratic in the vehicles: 0.2 s for 1000 independent runs)."""
     first = {}  # t_end -> the first vehicle (and event) that ended there
     for j, event in enumerate(outcomes):
         if event != "running":
@@ -87,5 +79,5 @@ def stoppers(outcomes, t_end) -> list:
 
 def final_outcomes(outcomes, t_end) -> list[str]:
     """The outcome of each vehicle as reported: the engine's, or ``stopped``
-    (see :func:`stopped_by`)."""
+    (see :func:`stoppers`)."""
     return ["stopped" if stop else event for event, stop in zip(outcomes, stoppers(outcomes, t_end))]
