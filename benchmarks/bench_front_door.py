@@ -56,19 +56,24 @@ def engine_per_run(field, y0s, sample_rate=0.0):
     return (time.perf_counter() - began) / len(y0s)
 
 
+def polar(y0s):
+    """r0 (m), phi0 and heading0 (degrees from the outward radial) of states (x, y, psi)."""
+    phi = np.arctan2(y0s[:, 1], y0s[:, 0])
+    return np.hypot(y0s[:, 0], y0s[:, 1]), np.degrees(phi), np.degrees(y0s[:, 2] - phi)
+
+
 def api_per_run(y0s, sample_rate):
-    r0 = np.hypot(y0s[:, 0], y0s[:, 1])
-    heading = np.degrees(y0s[:, 2] - np.arctan2(y0s[:, 1], y0s[:, 0]))
+    r0, phi0, heading0 = polar(y0s)
     began = time.perf_counter()
-    rs.simulate(SHEET, CAR, r0=r0, heading0_deg=heading, speed=V, duration=DURATION, sample_rate=sample_rate,
-                rtol=RTOL)
+    rs.simulate(SHEET, CAR, r0=r0, phi0_deg=phi0, heading0_deg=heading0, speed=V, duration=DURATION,
+                sample_rate=sample_rate, rtol=RTOL)
     return (time.perf_counter() - began) / len(y0s)
 
 
 def scenario_text(y0s, sample_rate):
     cars = "".join(f'[[vehicle]]\nname = "car{i}"\npreset = "paper-heavy"\nspeed = {V}\n'
-                   f"r0 = {math.hypot(y[0], y[1])!r}\nphi0 = {math.degrees(math.atan2(y[1], y[0]))!r}\n"
-                   f"heading0 = {math.degrees(y[2] - math.atan2(y[1], y[0]))!r}\n\n" for i, y in enumerate(y0s))
+                   f"r0 = {float(r)!r}\nphi0 = {float(phi)!r}\nheading0 = {float(heading)!r}\n\n"
+                   for i, (r, phi, heading) in enumerate(zip(*polar(y0s))))
     return (f'[membrane]\npreset = "paper-flat"\n\n{cars}[run]\nduration = {DURATION}\n'
             f"sample_rate = {sample_rate}\nrtol = {RTOL}\ncoupled = false\n")
 
