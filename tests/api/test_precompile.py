@@ -10,7 +10,8 @@ from rubbersheet.spacetime import cached
 
 def test_every_entry_point_has_a_target():
     covered = {d.__name__ for target in precompile.TARGETS for d in target.dispatchers()}
-    entry_points = {f.__name__ for pair in builtin.ENTRY_POINTS.values() for f in pair} | {"observe_samples"}
+    entry_points = ({builtin.compiled(f).__name__ for pair in builtin.ENTRY_POINTS.values() for f in pair}
+                    | {"observe_samples"})
     integrators = {name for name, f in vars(cached).items() if name.endswith(("_integrate", "_monitor"))
                    and getattr(f, "__module__", None) == cached.__name__}
     assert covered == entry_points | integrators

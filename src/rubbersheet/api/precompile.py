@@ -103,7 +103,7 @@ def _builtin(*names):
     def dispatchers():
         from ..engine import builtin
 
-        return [getattr(builtin, name) for name in names]
+        return [builtin.compiled(getattr(builtin, name)) for name in names]
     return dispatchers
 
 

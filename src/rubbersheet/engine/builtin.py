@@ -16,12 +16,14 @@ one-run entry points below (one per integrator and field kind, in
 direct calls of the right-hand side, compiled once (not inlined: a copy in
 every stage doubled the compile time), and numba caches
 them (``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
-The grid's batch entry points call their one-run entry point for each run in
-a ``prange`` (:func:`rubbersheet.engine.dopri.runs_loop`), so they compile
-none of the integrator again; on the membrane both integrators run in
-lanes (:mod:`.lanes`, through three closures per method made here for the
-membrane's right-hand sides: numba caches a closure over compiled
-functions, keyed by them).
+The grid's batch entry points are each an
+:class:`rubbersheet.engine.threads.Batch`: its compiled share (``*_share``,
+``nogil=True``) over shares of the runs on threads; a share calls the
+one-run entry point for each run (:func:`rubbersheet.engine.dopri.runs_loop`),
+so it compiles none of the integrator again. On the membrane both
+integrators run in lanes, in a ``prange`` (:mod:`.lanes`, through three
+closures per method made here for the membrane's right-hand sides: numba
+caches a closure over compiled functions, keyed by them).
 
 ``shared = (field data, bounds, groups, n_groups, speed kind)``: the layout of
 engine.simulate with the kind appended. A new field kind is a type of field
@@ -44,7 +46,7 @@ from numba.extending import overload
 
 from ..physics import greens, jitcache
 from ..physics.speed import BUILT_IN, READS_TILT, builtin_speed, constant_speed
-from . import dop853, dopri, lanes
+from . import dop853, dopri, lanes, threads
 from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, rates_at_speed,
                        sensed_tilt, system_events)
 from .fields import grid_height, grid_slope, lone_membrane_slope, membrane_height, membrane_slope
@@ -229,40 +231,13 @@ def dopri_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
                                 terminal, max_steps, event_tol, first_step)
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _flat_grid(shared):
-    """A grid's ``shared`` as a flat tuple (the grid's five arrays first), for a batch's prange."""
-    (meta, z, zx, zy, zxy), bounds, groups, n_groups, kind = shared
-    return meta, z, zx, zy, zxy, bounds, groups, n_groups, kind
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def _nested_grid(flat):
-    """The inverse of :func:`_flat_grid`."""
-    return (flat[0], flat[1], flat[2], flat[3], flat[4]), flat[5], flat[6], flat[7], flat[8]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _dopri_grid_flat(y0, t0, t_end, flat, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def dopri_grid_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
                      first_step):
-    return dopri_grid(y0, t0, t_end, _nested_grid(flat), run, sample_times, rtol, atol, terminal, max_steps,
-                      event_tol, first_step)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _dop853_grid_flat(y0, t0, t_end, flat, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
-                      first_step):
-    return dop853_grid(y0, t0, t_end, _nested_grid(flat), run, sample_times, rtol, atol, terminal, max_steps,
-                       event_tol, first_step)
-
-
-@nb.njit(cache=True, error_model="numpy", parallel=True)
-def dopri_grid_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
-                     event_tol, first_step):
     """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`grid_rhs`:
-    :func:`dopri_grid` for each run, in parallel."""
-    return dopri.runs_loop(_dopri_grid_flat, y0s, t0, t_end, _flat_grid(shared), runs, sample_times, rtol, atol,
-                           terminal, max_steps, event_tol, first_step)
+    :func:`dopri_grid` for each run of a share (engine.threads)."""
+    return dopri.runs_loop(dopri_grid, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                           max_steps, event_tol, first_step)
 
 
 # the lanes' closures for the membrane's right-hand sides (engine.lanes), per method
@@ -307,13 +282,26 @@ def dop853_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol
                                 terminal, max_steps, event_tol, first_step)
 
 
-@nb.njit(cache=True, error_model="numpy", parallel=True)
-def dop853_grid_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
-                      event_tol, first_step):
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def dop853_grid_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                      first_step):
     """:func:`rubbersheet.engine.dop853.integrate_batch` of :func:`grid_rhs`:
-    :func:`dop853_grid` for each run, in parallel."""
-    return dopri.runs_loop(_dop853_grid_flat, y0s, t0, t_end, _flat_grid(shared), runs, sample_times, rtol, atol,
-                           terminal, max_steps, event_tol, first_step)
+    :func:`dop853_grid` for each run of a share (engine.threads)."""
+    return dopri.runs_loop(dop853_grid, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                           max_steps, event_tol, first_step)
+
+
+# The grid's batch entry points: their shares over threads (engine.threads).
+# The membrane's keep numba's prange: their lanes ran 5-11 % faster there
+# (called from its parallel wrapper) than from a share, worth the wrapper's
+# 6-7 s of compiling once per machine (docs/performance.md).
+dop853_grid_batch = threads.Batch(dop853_grid_share, "dop853_grid_batch")
+dopri_grid_batch = threads.Batch(dopri_grid_share, "dopri_grid_batch")
+
+
+def compiled(entry_point):
+    """numba's dispatcher of an entry point (a batch's is its share's)."""
+    return getattr(entry_point, "share", entry_point)
 
 
 # (integrator, field slope kernel) -> (system, batch)
@@ -349,16 +337,17 @@ def call(dispatcher, *args):
     A compiled entry point found in numba's cache loads in milliseconds; one
     not there compiles (tens of seconds) and is stored for later processes.
     """
-    if dispatcher.signatures or not _ANNOUNCE[-1]:
+    probe = compiled(dispatcher)
+    if probe.signatures or not _ANNOUNCE[-1]:
         return dispatcher(*args)
-    index = jitcache.cache_index(dispatcher)
+    index = jitcache.cache_index(probe)
     if index is None or not index.exists():
         print(f"rubbersheet: compiling the engine ({dispatcher.__name__}), once per machine ...",
               file=sys.stderr, flush=True)
-    misses = sum(dispatcher.stats.cache_misses.values())
+    misses = sum(probe.stats.cache_misses.values())
     start = time.perf_counter()
     out = dispatcher(*args)
-    if sum(dispatcher.stats.cache_misses.values()) > misses:
+    if sum(probe.stats.cache_misses.values()) > misses:
         print(f"rubbersheet: compiled {dispatcher.__name__} in {time.perf_counter() - start:.1f} s "
               "(cached on disk for later runs)", file=sys.stderr, flush=True)
     return out

@@ -404,7 +404,7 @@ def integrate_fixed(rhs, y0, t0, h, n_steps, shared, run, theta):
     return ys, yd
 
 
-# integrate for each row of y0s/runs in a prange, and the validated front end:
+# integrate for each row of y0s/runs, in shares over threads, and the validated front end:
 # dopri's code, calling this module's integrate.
 integrate_batch = make_batch(integrate)
 solve = make_solve(integrate)

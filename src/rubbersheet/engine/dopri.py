@@ -48,7 +48,7 @@ length-n arrays), ``event_tol > 0``, sorted ``sample_times`` within the span
 (times before t0 get y0, times beyond t_end stay NaN).
 
 Batch: :func:`integrate_batch` runs :func:`integrate` for each row of
-``y0s``/``runs`` in a ``prange`` and stacks the results with a leading run
+``y0s``/``runs``, in shares over threads (:mod:`rubbersheet.engine.threads`), and stacks the results with a leading run
 axis; event logs are padded to the largest count over runs (index -1,
 direction 0, time and state NaN) with the per-run count in ``n_logged``.
 Each run is computed exactly as a lone :func:`integrate` call: results are
@@ -57,8 +57,8 @@ bit-identical and independent of the number of threads.
 Compile time: every (rhs, events, argument types) combination compiles
 ``integrate`` (7-9 s on the 2-core development machine, 2026-12-22);
 ``integrate_batch`` calls that same compiled ``integrate`` (not inlined:
-numba would copy, type and lower the whole integrator again in its
-``prange``) and adds about 10 s more. Pass arrays that
+numba would copy, type and lower the whole integrator again in it) and
+adds a few seconds more. Pass arrays that
 are already C-contiguous float64 (a different layout or dtype, a bool vs int
 ``terminal``, scalar vs array tolerances each give one more compilation).
 """
@@ -70,6 +70,8 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
+
+from . import threads
 
 # error_model="numpy" everywhere: a float division by zero gives inf/NaN (then
 # handled as a non-finite state) instead of raising ZeroDivisionError.
@@ -653,7 +655,7 @@ spacetime.cached)."""
 
 def called(inlined):
     """The function of an ``inline="always"`` dispatcher compiled to be called:
-    a compiled caller (a batch's ``prange``) then calls one copy of it, compiled
+    a compiled caller (a batch's share) then calls one copy of it, compiled
     once per (rhs, events, argument types), instead of numba copying its whole
     IR into the caller (that made a user kernel's batch compile some 40 s)."""
     return nb.njit(cache=_CACHE, error_model="numpy")(inlined.py_func)  # (numba copies its name and doc)
@@ -750,7 +752,7 @@ def _batch_result(samples, scal_i, t_final, y_final, ix, dr, tm, st):
 @nb.njit(error_model="numpy", inline="always")
 def _store_run(i, r, samples, scal_i, t_final, y_final, ix, dr, tm, st):
     """Run i's results r (the tuple of integrate) into the batch's arrays and
-    its slot of the event-log lists (each prange iteration writes its own)."""
+    its slot of the event-log lists."""
     _store(i, r, samples, scal_i, t_final, y_final)
     ix[i] = r[5]
     dr[i] = r[6]
@@ -761,11 +763,11 @@ def _store_run(i, r, samples, scal_i, t_final, y_final, ix, dr, tm, st):
 @nb.njit(error_model="numpy", inline=_INLINE)
 def batch_loop(integrate, rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
                max_steps, event_tol, first_step):
-    """The body of ``integrate_batch`` for an integrator ``integrate`` (inlined
-    into a ``parallel=True`` caller, whose ``prange`` it holds)."""
+    """The body of a share of ``integrate_batch`` for an integrator
+    ``integrate``: its runs one after another (engine.threads)."""
     M, n = y0s.shape
     samples, scal_i, t_final, y_final, ix, dr, tm, st = _batch_out(M, sample_times.size, n)
-    for i in nb.prange(M):
+    for i in range(M):
         r = integrate(rhs, events, y0s[i], t0, t_end, shared, runs[i], sample_times, rtol, atol,
                       terminal, max_steps, event_tol, first_step)
         _store_run(np.int64(i), r, samples, scal_i, t_final, y_final, ix, dr, tm, st)
@@ -777,12 +779,11 @@ def runs_loop(one_run, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, t
               first_step):
     """:func:`batch_loop` for a compiled one-run entry point ``one_run(y0, t0,
     t_end, shared, run, sample_times, rtol, atol, terminal, max_steps,
-    event_tol, first_step)`` (engine.builtin): the batch calls its code, so
-    it compiles nothing of the integrator again. ``shared`` must be a flat
-    tuple (numba's parallel wrapper takes no tuple of tuples)."""
+    event_tol, first_step)`` (engine.builtin): the share calls its code, so
+    it compiles nothing of the integrator again."""
     M, n = y0s.shape
     samples, scal_i, t_final, y_final, ix, dr, tm, st = _batch_out(M, sample_times.size, n)
-    for i in nb.prange(M):
+    for i in range(M):
         r = one_run(y0s[i], t0, t_end, shared, runs[i], sample_times, rtol, atol, terminal, max_steps,
                     event_tol, first_step)
         _store_run(np.int64(i), r, samples, scal_i, t_final, y_final, ix, dr, tm, st)
@@ -792,10 +793,10 @@ def runs_loop(one_run, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, t
 def make_batch(integrate):
     """The ``integrate_batch`` of an integrator with the signature and results of :func:`integrate`."""
 
-    @nb.njit(parallel=True, cache=_CACHE, error_model="numpy")
-    def integrate_batch(rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
-                        terminal, max_steps, event_tol, first_step=0.0):
-        """:func:`integrate` for each row of y0s (M, n) and runs (M, k), in parallel (prange).
+    @nb.njit(cache=_CACHE, error_model="numpy", nogil=True)
+    def integrate_share(rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
+                        terminal, max_steps, event_tol, first_step):
+        """:func:`integrate` for each row of y0s (M, n) and runs (M, k), over threads (engine.threads).
 
         Returns the tuple of :func:`integrate` with a leading run axis on every
         entry: samples (M, n_samples, n), n_filled (M,), status (M,), t_final (M,),
@@ -807,6 +808,15 @@ def make_batch(integrate):
         return batch_loop(integrate, rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
                           terminal, max_steps, event_tol, first_step)
 
+    batch = threads.Batch(integrate_share, "integrate_batch", n_lead=2)
+
+    def integrate_batch(rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
+                        event_tol, first_step=0.0):
+        return batch(rhs, events, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps,
+                     event_tol, first_step)
+
+    integrate_batch.__doc__ = integrate_share.__doc__
+    integrate_batch.share = integrate_share
     return integrate_batch
 
 

@@ -19,7 +19,7 @@ from ..physics.vehicle import Vehicle
 from . import builtin
 from . import contact as contact_mod
 from . import coupling as coupling_mod
-from . import dop853, dopri, swarm
+from . import dop853, dopri, swarm, threads
 from .dynamics import (make_group_observer, make_group_rhs, make_observer, make_rhs, per_vehicle_heights,
                        per_vehicle_slopes, system_events)
 from .layout import (APSIS, BIAS, CAP, EVENTS_PER_VEHICLE, FRAME, LEVEL_PITCH, MASS, MOTOR, NP, RADIUS, SENSOR,
@@ -400,25 +400,7 @@ def _batch_in_chunks(batch, initial, duration, shared, table, times, rtol, atol,
                            times, float(rtol), float(atol), terminal, int(max_steps), 1e-12, 0.0))
         if progress:
             progress(stop / n)
-    if len(parts) == 1:
-        return parts[0]
-    fills = {"ev_index": -1, "ev_dir": 0}
-    return tuple(_stack_padded([p[k] for p in parts], fills.get(name, np.nan))
-                 for k, name in enumerate(dopri.RESULT_FIELDS))
-
-
-def _stack_padded(arrays, fill):
-    """Concatenate per-run arrays along the run axis, padding event logs
-    (axis 1) with the batch's fill value."""
-    arrays = [np.asarray(a) for a in arrays]
-    if arrays[0].ndim < 2 or all(a.shape[1:] == arrays[0].shape[1:] for a in arrays):
-        return np.concatenate(arrays)
-    width = max(a.shape[1] for a in arrays)
-    out = []
-    for a in arrays:
-        pad = np.full((a.shape[0], width - a.shape[1]) + a.shape[2:], fill, dtype=a.dtype)
-        out.append(np.concatenate([a, pad], axis=1))
-    return np.concatenate(out)
+    return threads.stack_results(parts)
 
 
 class IntegrationError(RuntimeError, ValueError):

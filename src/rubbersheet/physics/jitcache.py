@@ -29,9 +29,9 @@ from numba.core import caching
 PACKAGE = Path(__file__).resolve().parent.parent
 COMPILED_LAYERS = ("physics", "engine", "spacetime")
 # Modules of those layers that no compiled function reads (pure front doors,
-# and the rigid car's pose, plain NumPy on the compiled Green's functions):
-# an edit there must not recompile the engine.
-NOT_COMPILED = ("engine/spec.py", "physics/chassis.py")
+# the threads a batch runs on, and the rigid car's pose, plain NumPy on the
+# compiled Green's functions): an edit there must not recompile the engine.
+NOT_COMPILED = ("engine/spec.py", "engine/threads.py", "physics/chassis.py")
 
 
 @functools.lru_cache(maxsize=None)
