@@ -79,3 +79,15 @@ def test_with_the_papers_gamma0_the_controller_starts_at_its_minimum_speed():
     assert math.degrees(slow["tilt"][0]) == pytest.approx(presets.matched_gamma0(), rel=1e-12)
     assert slow["speed"][0] == pytest.approx(0.05 * 0.15)
     assert slow["touched"]
+
+
+def test_the_presets_name_the_green_function_only_where_it_is_not_the_default():
+    from rubbersheet.io.scenario import parse
+
+    assert "green" not in presets.cohesion_text(1.37) and "green" not in presets.controller_text(4.0)
+    disc = parse(presets.controller_text(4.0, slope="height-profile", green="disc", duration=1.0), "<disc>")
+    assert disc.membrane.green == "disc" and disc.membrane.slope == "height-profile"
+    exact = parse(presets.cohesion_text(1.37, slope="height-profile", sheet="paper-D13.9"), "<exact>")
+    assert exact.membrane.green == "exact"
+    # the two-car sheet (paper-flat) has no cap: there the flat disc's images are the exact Green's function
+    assert presets.matched_gamma0("height-profile", "disc") == presets.matched_gamma0("height-profile")

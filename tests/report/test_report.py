@@ -46,11 +46,16 @@ def test_report_opens_with_the_scorecard(report):
     assert "controller-A4-escapes" in table and "not computed in a quick build" in table
 
 
-def test_report_compares_both_slope_models_with_the_experiments(report):
+def test_report_compares_the_three_slope_models_with_the_experiments(report):
     html = report.read_text()
     start = html.index('<section id="models">')
     table = html[start:html.index("</section>", start)]
     assert "<th>height-profile (exact annulus)</th>" in table and "<th>tilt (default)</th>" in table
+    assert "<th>the paper&#x27;s procedure (flat disc&#x27;s images, height-profile)</th>" in table
+    first_row = table[table.index("<tbody>"):]
+    first_row = first_row[:first_row.index("</tr>")]
+    assert first_row.count("<td") == 9  # quantity, paper, a value and its agreement per model, the note
+    assert "0.478 m" in first_row  # the paper's procedure's r_c on D = 13.9 cm (issue 21: about 0.479 m)
     for number in ("about 0.6 m", "+22 +- 16 deg", "+51 deg", "about 10 deg", "about 25 s and 12 s",
                    "A &gt;= 4 avoids contact", "D = 5.3 cm", "D = 9.6 cm"):
         assert number in table, number

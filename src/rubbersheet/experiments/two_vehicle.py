@@ -80,11 +80,12 @@ def run_preset(name: str):
 
 
 def cohesion_experiment(ratios=presets.COHESION_RATIOS, duration: float = 30.0, slope: str = "tilt",
-                        sheet: str = presets.SHEET) -> dict:
+                        sheet: str = presets.SHEET, green: str = "exact") -> dict:
     """The cohesion experiment for each mass ratio, coupled and uncoupled,
-    under the membrane's ``slope`` model ("tilt" or "height-profile"), on the
-    membrane preset ``sheet`` (the paper does not state the two-car sheet's
-    depression; paper-flat by default).
+    under the membrane's ``slope`` model ("tilt" or "height-profile") and
+    Green's function ``green`` ("exact" or "disc"), on the membrane preset
+    ``sheet`` (the paper does not state the two-car sheet's depression;
+    paper-flat by default).
 
     Returns ``{"ratios": [...], "coupled": [measures...], "uncoupled": [...],
     "contact_distance": 2 R_v}``.
@@ -92,10 +93,10 @@ def cohesion_experiment(ratios=presets.COHESION_RATIOS, duration: float = 30.0, 
     from ..io.scenario import parse
 
     out = dict(ratios=[float(r) for r in ratios], coupled=[], uncoupled=[], duration=duration, slope=slope,
-               sheet=sheet)
+               sheet=sheet, green=green)
     for ratio in ratios:
         for coupled, key in ((True, "coupled"), (False, "uncoupled")):
-            scenario = parse(presets.cohesion_text(ratio, coupled, duration, slope, sheet),
+            scenario = parse(presets.cohesion_text(ratio, coupled, duration, slope, sheet, green),
                              f"<cohesion m21 = {ratio:g}{'' if coupled else ' uncoupled'}>")
             run, ds, _ = run_scenario(scenario)
             out[key].append(cohesion_measures(run, ds, min(30.0, duration)))
@@ -104,21 +105,21 @@ def cohesion_experiment(ratios=presets.COHESION_RATIOS, duration: float = 30.0, 
 
 
 def controller_experiment(gains=presets.CONTROLLER_GAINS, matched: bool = False,
-                          duration: float = 60.0, slope: str = "tilt") -> dict:
+                          duration: float = 60.0, slope: str = "tilt", green: str = "exact") -> dict:
     """The controller experiment for each gain A, with the paper's gamma0
     (15 degrees) or the matched one (the model's tilt at the start), under
-    the membrane's ``slope`` model.
+    the membrane's ``slope`` model and Green's function ``green``.
 
     Returns ``{"gains": [...], "gamma0_deg": float, "runs": [measures...],
     "contact_distance": 2 R_v}``.
     """
     from ..io.scenario import parse
 
-    gamma0 = presets.matched_gamma0(slope) if matched else presets.PAPER_GAMMA0
+    gamma0 = presets.matched_gamma0(slope, green) if matched else presets.PAPER_GAMMA0
     out = dict(gains=[float(g) for g in gains], gamma0_deg=gamma0, matched=matched, runs=[],
-               duration=duration, slope=slope)
+               duration=duration, slope=slope, green=green)
     for gain in gains:
-        scenario = parse(presets.controller_text(gain, gamma0 if matched else None, duration, slope),
+        scenario = parse(presets.controller_text(gain, gamma0 if matched else None, duration, slope, green),
                          f"<controller A = {gain:g}>")
         run, ds, _ = run_scenario(scenario)
         m = controller_measures(run, ds)

@@ -109,17 +109,18 @@ gamma0 = {number(gamma0)}
                             table=table))
 
 
-def membrane_table(slope: str = "tilt", sheet: str = SHEET) -> str:
-    """The ``[membrane]`` table of the two-vehicle presets: the sheet preset
-    and the slope model ("tilt" or "height-profile", docs/membrane.md)."""
-    return f'[membrane]\npreset = "{sheet}"\nslope = "{slope}"\n'
+def membrane_table(slope: str = "tilt", sheet: str = SHEET, green: str = "exact") -> str:
+    """The ``[membrane]`` table of the two-vehicle presets: the sheet preset,
+    the slope model ("tilt" or "height-profile") and the Green's function
+    ("exact", or "disc" for the flat disc's images; docs/membrane.md)."""
+    return f'[membrane]\npreset = "{sheet}"\nslope = "{slope}"\n' + ("" if green == "exact" else f'green = "{green}"\n')
 
 
 def cohesion_text(ratio: float, coupled: bool = True, duration: float = 30.0, slope: str = "tilt",
-                  sheet: str = SHEET) -> str:
+                  sheet: str = SHEET, green: str = "exact") -> str:
     """The TOML of the two-vehicle cohesion experiment for mass ratio m21
-    (``slope``: the membrane's slope model; ``sheet``: its preset, the
-    paper's flat sheet unless given)."""
+    (``slope``, ``green``: the membrane's slope model and Green's function;
+    ``sheet``: its preset, the paper's flat sheet unless given)."""
     name = f"cohesion-m21-{ratio:.2f}" + ("" if coupled else "-uncoupled")
     return f"""\
 # rubbersheet preset {name}
@@ -128,7 +129,7 @@ def cohesion_text(ratio: float, coupled: bool = True, duration: float = 30.0, sl
 # 0.2 m/s; the leading car m21 = {ratio:g} times the trailing car's {TRAILING_MASS} kg.
 # {"Coupled through the sheet; touching cars go on as one rigid pair." if coupled else
    "Coupling off: each car alone on the sheet (the paper's independent runs)."}
-{membrane_table(slope, sheet)}
+{membrane_table(slope, sheet, green)}
 {cohesion_vehicles(ratio)}
 [run]
 duration = {_fmt(duration)}
@@ -139,14 +140,14 @@ contact = "cohere"
 """
 
 
-def matched_gamma0(slope: str = "tilt") -> float:
+def matched_gamma0(slope: str = "tilt", green: str = "exact") -> float:
     """The model's tilt (degrees) of the controlled car at the controller
-    experiment's start: the gamma0 that gives v(0) = v0 (``slope``: the
-    membrane's slope model)."""
+    experiment's start: the gamma0 that gives v(0) = v0 (``slope``,
+    ``green``: the membrane's slope model and Green's function)."""
     from ..physics.membrane import Membrane
     from ..physics.vehicle import Vehicle
 
-    sheet = Membrane.preset(SHEET, slope=slope)
+    sheet = Membrane.preset(SHEET, slope=slope, green=green)
     lead = Vehicle.preset("paper-heavy", mass=CONTROLLED_MASS)
     trail = Vehicle.preset("paper-heavy", mass=TRAILING_MASS)
     phi = math.radians(CONTROLLER_AZIMUTH)
@@ -156,9 +157,10 @@ def matched_gamma0(slope: str = "tilt") -> float:
 
 
 def controller_text(gain: float, gamma0: float | None = None, duration: float = 60.0,
-                    slope: str = "tilt") -> str:
+                    slope: str = "tilt", green: str = "exact") -> str:
     """The TOML of the controller experiment for gain A; ``gamma0`` in degrees
-    (None: the paper's 15 degrees); ``slope``: the membrane's slope model."""
+    (None: the paper's 15 degrees); ``slope``, ``green``: the membrane's
+    slope model and Green's function."""
     matched = gamma0 is not None
     gamma0 = PAPER_GAMMA0 if gamma0 is None else gamma0
     name = f"controller-{'matched-' if matched else ''}A{gain:g}"
@@ -169,7 +171,7 @@ def controller_text(gain: float, gamma0: float | None = None, duration: float = 
 # v0 = 0.15 m/s, gamma0 = {gamma0:.6g} degrees{" (the model's tilt at the start)" if matched else " (the paper's)"},
 # at r = 0.6 m and azimuth {CONTROLLER_AZIMUTH:g} degrees; the passive trailing car at
 # r = 0.4 m, 0.11 m/s; both heading 90 degrees. The run stops at contact.
-{membrane_table(slope)}
+{membrane_table(slope, green=green)}
 {controller_vehicles(gain, gamma0)}
 [run]
 duration = {_fmt(duration)}

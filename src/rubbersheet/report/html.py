@@ -63,30 +63,31 @@ ROW_HEADERS = ("quantity", "the paper reports", "rubbersheet gives", "agreement"
 
 @dataclasses.dataclass
 class ModelRow:
-    """One experimental number of the paper against two models side by side,
-    each with its agreement, and what would have to change."""
+    """One experimental number of the paper against several models side by
+    side (``models``: a (value, agreement) pair per model, in the table's
+    column order), and what would have to change."""
 
     quantity: str
     paper: str
-    first: str
-    first_agreement: str
-    second: str
-    second_agreement: str
+    models: tuple
     comment: str = ""
 
     def __post_init__(self):
-        for name in ("first_agreement", "second_agreement"):
-            if getattr(self, name) not in AGREEMENT:
-                raise ValueError(f"{name} = {getattr(self, name)!r} is not allowed: one of {AGREEMENT}")
-        for name in ("quantity", "paper", "first", "second"):
+        self.models = tuple((str(value), agreement) for value, agreement in self.models)
+        for k, (value, agreement) in enumerate(self.models):
+            if agreement not in AGREEMENT:
+                raise ValueError(f"the agreement of model {k} = {agreement!r} is not allowed: one of {AGREEMENT}")
+            if not value.strip():
+                raise ValueError(f"model {k}'s value is empty for {self.quantity!r}: every cell needs a value")
+        for name in ("quantity", "paper"):
             if not str(getattr(self, name)).strip():
                 raise ValueError(f"ModelRow.{name} is empty for {self.quantity!r}: every cell needs a value")
 
     def cells(self):
-        return [("", html.escape(self.quantity)), ("", html.escape(self.paper)),
-                ("", html.escape(self.first)), (self.first_agreement, self.first_agreement),
-                ("", html.escape(self.second)), (self.second_agreement, self.second_agreement),
-                ("", f"<small>{html.escape(self.comment)}</small>")]
+        cells = [("", html.escape(self.quantity)), ("", html.escape(self.paper))]
+        for value, agreement in self.models:
+            cells += [("", html.escape(value)), (agreement, agreement)]
+        return cells + [("", f"<small>{html.escape(self.comment)}</small>")]
 
 
 @dataclasses.dataclass

@@ -688,7 +688,7 @@ def schwarzschild_analog(ctx: Context) -> Section:
 SECTIONS += [cohesion, controller, schwarzschild_analog, beyond_the_paper]
 
 
-# -- the two slope models against the experiments -------------------------------
+# -- the slope models against the experiments ------------------------------------
 
 LIGHT_SPEED = 0.11  # m/s (Fig. prograde)
 CONTACT_RATIOS = (1.0, 1.3, 1.37)
@@ -696,30 +696,52 @@ LIGHT_TARGETS = ((0.69, 22.0, 16.0), (0.2, 51.0, 10.0))  # (r0 m, paper's preces
 LIGHT_OFFSETS = np.linspace(0.004, 0.006, 9)  # m: L_c of the light car, which the paper does not give
 
 
+@dataclasses.dataclass(frozen=True)
+class TableModel:
+    """A slope model of the comparison table: the membrane's ``slope`` and
+    ``green`` (docs/membrane.md) and the column's truthful name."""
+
+    key: str
+    slope: str
+    green: str
+    header: str
+
+    def sheet(self, preset: str) -> Membrane:
+        return Membrane.preset(preset, slope=self.slope, green=self.green)
+
+
+TABLE_MODELS = (
+    TableModel("height-profile", "height-profile", "exact", "height-profile (exact annulus)"),
+    TableModel("paper-procedure", "height-profile", "disc",
+               "the paper's procedure (flat disc's images, height-profile)"),
+    TableModel("tilt", "tilt", "exact", "tilt (default)"),
+)
+ORDER = " / ".join(m.key for m in TABLE_MODELS)  # how a note lists one value per model
+
+
 def _degrees(angle):
     return math.nan if angle is None else math.degrees(angle)
 
 
-def _heavy_precessions(name, slope, r0s):
+def _heavy_precessions(name, model, r0s):
     """Precession (deg per radial period) of the heavy car from each r0, heading 90 deg, 120 s."""
-    batch = simulate(MembraneField(Membrane.preset(name, slope=slope)), [HEAVY] * len(r0s),
+    batch = simulate(MembraneField(model.sheet(name)), [HEAVY] * len(r0s),
                      [initial_state(r0, 0.0, math.pi / 2) for r0 in r0s], 120.0, sample_rate=0, coupled=False)
     return np.array([_degrees(precession_per_period(a)) for a in batch.apsides])
 
 
-def _light_precession(slope, r0):
+def _light_precession(model, r0):
     """(precession in deg or NaN, outcome) of the light car, clockwise from r0 on D = 17 cm."""
     car = Vehicle.preset("paper-light")
-    run = simulate(MembraneField(Membrane.preset("paper-D17", slope=slope)), [car],
-                   [initial_state(r0, 0.0, -math.pi / 2)], 120.0, speeds=[speed_laws.constant(LIGHT_SPEED)],
-                   sample_rate=0)
+    run = simulate(MembraneField(model.sheet("paper-D17")), [car], [initial_state(r0, 0.0, -math.pi / 2)], 120.0,
+                   speeds=[speed_laws.constant(LIGHT_SPEED)], sample_rate=0)
     return _degrees(precession_per_period(run.apsides[0])), run.outcome[0]
 
 
-def _light_offsets(slope, r0, target, tolerance):
+def _light_offsets(model, r0, target, tolerance):
     """The light car's L_c (m) among LIGHT_OFFSETS whose precession from r0 is within tolerance of target."""
     cars = [Vehicle.preset("paper-light", com_offset=float(o)) for o in LIGHT_OFFSETS]
-    batch = simulate(MembraneField(Membrane.preset("paper-D17", slope=slope)), cars,
+    batch = simulate(MembraneField(model.sheet("paper-D17")), cars,
                      [initial_state(r0, 0.0, -math.pi / 2)] * len(cars), 120.0,
                      speeds=[speed_laws.constant(LIGHT_SPEED)] * len(cars), sample_rate=0, coupled=False)
     prec = np.array([_degrees(precession_per_period(a)) for a in batch.apsides])
@@ -730,34 +752,40 @@ def _offsets_text(offsets):
     return ", ".join(f"{100 * o:.2f}" for o in offsets) + " cm" if len(offsets) else "none in 0.40-0.60 cm"
 
 
-def _model_numbers(ctx: Context, slope: str) -> dict:
-    """Every number the comparison table needs, for one slope model."""
-    from ..experiments import cohesion_experiment, cohesion_table, controller_experiment, controller_table
-
+def _orbit_numbers(ctx: Context, model) -> dict:
+    """The heavy and the light car's numbers of the table, for one model."""
     out = {}
-    orbit = circular_orbits_of(Membrane.preset("paper-D13.9", slope=slope), HEAVY, V_HEAVY)[0]
+    orbit = circular_orbits_of(model.sheet("paper-D13.9"), HEAVY, V_HEAVY)[0]
     out["rc"] = orbit.radius
     out["steepness"] = orbit.omega_squared - 1  # r_c k'_c / k_c
-    out["eccentric"] = float(_heavy_precessions("paper-D13.9", slope, (0.8,))[0])
+    out["eccentric"] = float(_heavy_precessions("paper-D13.9", model, (0.8,))[0])
     r0s = np.linspace(0.3, 1.0, 8 if ctx.quick else 15)
     out["fig2d"] = {}
     for name in ("paper-D5.3", "paper-D9.6", "paper-D13.9"):
-        prec = _heavy_precessions(name, slope, r0s)
+        prec = _heavy_precessions(name, model, r0s)
         k = int(np.nanargmin(np.abs(prec)))
-        out["fig2d"][name] = (float(r0s[k]), float(prec[k]),
-                              circular_radii(Membrane.preset(name, slope=slope), HEAVY, V_HEAVY)[0])
-    out["light"] = {r0: _light_precession(slope, r0) for r0 in (0.69, 0.2)}
-    out["light_offsets"] = {r0: _light_offsets(slope, r0, target, tol) for r0, target, tol in LIGHT_TARGETS}
-    out["tilt"] = math.degrees(math.atan(abs(float(turning_law(Membrane.preset("paper-D9.6", slope=slope),
-                                                              HEAVY).slope(0.6)))))
+        out["fig2d"][name] = (float(r0s[k]), float(prec[k]), circular_radii(model.sheet(name), HEAVY, V_HEAVY)[0])
+    out["light"] = {r0: _light_precession(model, r0) for r0 in (0.69, 0.2)}
+    out["light_offsets"] = {r0: _light_offsets(model, r0, target, tol) for r0, target, tol in LIGHT_TARGETS}
+    out["tilt"] = math.degrees(math.atan(abs(float(turning_law(model.sheet("paper-D9.6"), HEAVY).slope(0.6)))))
+    return out
+
+
+def _model_numbers(ctx: Context, model) -> dict:
+    """Every number the comparison table needs, for one model."""
+    from ..experiments import cohesion_experiment, cohesion_table, controller_experiment, controller_table
+
+    out = _orbit_numbers(ctx, model)
+    # the default Green's function left out of the arguments, so that the cache shares the other sections' runs
+    kinds = dict(slope=model.slope, **({} if model.green == "exact" else {"green": model.green}))
     ratios = (1.0, 1.3, 1.37) if ctx.quick else (1.0, 1.15, 1.3, 1.37, 1.45, 1.6)
-    out["cohesion"] = cohesion_table(ctx.cached(cohesion_experiment, ratios, slope=slope))
-    out["cohesion_sheets"] = {name: cohesion_table(ctx.cached(cohesion_experiment, CONTACT_RATIOS, slope=slope,
-                                                              sheet=name))
+    out["cohesion"] = cohesion_table(ctx.cached(cohesion_experiment, ratios, **kinds))
+    out["cohesion_sheets"] = {name: cohesion_table(ctx.cached(cohesion_experiment, CONTACT_RATIOS, sheet=name,
+                                                              **kinds))
                               for name in ("paper-D9.6", "paper-D13.9")}
     gains = (0.0, 2.0, 8.0) if ctx.quick else (0.0, 2.0, 4.0, 8.0)
-    out["controller"] = controller_table(ctx.cached(controller_experiment, gains, slope=slope))
-    out["matched"] = controller_table(ctx.cached(controller_experiment, gains, matched=True, slope=slope))
+    out["controller"] = controller_table(ctx.cached(controller_experiment, gains, **kinds))
+    out["matched"] = controller_table(ctx.cached(controller_experiment, gains, matched=True, **kinds))
     return out
 
 
@@ -791,113 +819,127 @@ def _controller_agrees(table):
     return "agrees" if ok and growing else "differs"
 
 
+def _per_model(n, text):
+    """``text(numbers)`` for each model, joined in the table's order."""
+    return " / ".join(text(n[m.key]) for m in TABLE_MODELS)
+
+
 def _precession_row(name, n, tolerance=0.1):
     depth = 100 * DEPRESSIONS[name]
     cells = []
-    for slope in SLOPE_MODELS:
-        r0, prec, rc = n[slope]["fig2d"][name]
+    for model in TABLE_MODELS:
+        r0, prec, rc = n[model.key]["fig2d"][name]
         near = abs(r0 - rc) <= tolerance and prec < 0
-        cells += [f"retrograde; smallest, {prec:.0f} deg, from r0 = {r0:.2f} m (r_c = {rc:.3f} m)",
-                  "agrees" if near else "differs"]
+        cells.append((f"retrograde; smallest, {prec:.0f} deg, from r0 = {r0:.2f} m (r_c = {rc:.3f} m)",
+                      "agrees" if near else "differs"))
     return ModelRow(f"precession against r0, heading 90 deg, D = {depth:.1f} cm (Fig. precession d)",
-                    "retrograde, smallest near r_c; magnitudes only in the figure", *cells,
+                    "retrograde, smallest near r_c; magnitudes only in the figure", cells,
                     "the sense and where it is smallest; the text states a magnitude only for D = 13.9 cm (above)")
-
-
-def _procedure_rc() -> float:
-    """r_c (m) of the heavy car on D = 13.9 cm by the paper's own procedure:
-    the flat disc's images and the height-profile slope."""
-    return circular_orbits_of(Membrane.preset("paper-D13.9", slope="height-profile", green="disc"), HEAVY,
-                              V_HEAVY)[0].radius
 
 
 def _models_notes() -> str:
     """What the models' table compares, each slope model named truthfully."""
     return (
-        "Every experimental number of the paper against the two slope models. height-profile: the "
+        "Every experimental number of the paper against three slope models. height-profile: the "
         "gradient of the car's height z_i(x_i), the paper's slope (Fig. 6a, eq. analSlnMem), here on "
-        "the exact annulus; the paper's own procedure also takes the heights from the flat disc's "
-        f"images on the capped sheet, which moves r_c to {_procedure_rc():.3f} m on D = 13.9 cm "
-        "(rubbersheet validate --model paper-procedure scores it). tilt: the "
-        "slope of the loaded sheet under the car, in which its own dent's image term counts half "
-        "(docs/membrane.md); it agrees with the finite-element surface under a car. The other "
-        "sections of this report show the tilt model (the default).")
+        "the exact annulus. The paper's procedure: the same slope with the heights of the flat disc's "
+        "images (eq. analSlnMem, S9) on the capped sheet too, as the paper computes them "
+        "(rubbersheet validate --model paper-procedure scores it). tilt: the slope of the loaded sheet "
+        "under the car, in which its own dent's image term counts half (docs/membrane.md); it agrees "
+        "with the finite-element surface under a car. Where a note gives one value per model, they are "
+        f"in the order {ORDER}. The other sections of this report show the tilt model (the default).")
 
 
-def slope_models(ctx: Context) -> Section:
-    """Both slope models side by side against every experimental number of the paper."""
-    n = {slope: _model_numbers(ctx, slope) for slope in SLOPE_MODELS}
-    hp, tl = n["height-profile"], n["tilt"]
-    # k(r_c) = v^2 / r_c = C g sin(gamma) cos(gamma): the tilt the paper's own r_c and v imply
-    needed = {v: 0.5 * math.degrees(math.asin(2 * v**2 / 0.6 / (HEAVY.turning * GRAVITY))) for v in (0.2,)}
-    fast = math.sqrt(0.6 * HEAVY.turning * GRAVITY * math.sin(math.radians(10)) * math.cos(math.radians(10)))
-    light = {r0: [(f"{p:+.0f} deg" if math.isfinite(p) else "no bound orbit") + f" ({o})" for p, o in
-                  (hp["light"][r0], tl["light"][r0])] for r0 in (0.69, 0.2)}
-    light_ok = {r0: [_within(m["light"][r0][0], target, tol) for m in (hp, tl)]
+def _orbit_rows(n) -> list:
+    """The table's rows of the heavy and the light car on the sheet."""
+    light = {r0: [(f"{p:+.0f} deg" if math.isfinite(p) else "no bound orbit") + f" ({o})"
+                  for p, o in (n[m.key]["light"][r0] for m in TABLE_MODELS)] for r0 in (0.69, 0.2)}
+    light_ok = {r0: [_within(n[m.key]["light"][r0][0], target, tol) for m in TABLE_MODELS]
                 for r0, target, tol in LIGHT_TARGETS}
-    offsets = {r0: " / ".join(_offsets_text(m["light_offsets"][r0]) for m in (hp, tl)) for r0 in (0.69, 0.2)}
-    sheets = "; ".join(f"{slope}: " + "; ".join(
-        f"D = {100 * DEPRESSIONS[name]:.1f} cm {_contacts(table)}" for name, table in n[slope]["cohesion_sheets"].items())
-        for slope in SLOPE_MODELS)
-    rows = [
+    offsets = {r0: _per_model(n, lambda m: _offsets_text(m["light_offsets"][r0])) for r0 in (0.69, 0.2)}
+    return [
         ModelRow("circular orbit r_c, heavy car, D = 13.9 cm, v = 0.2 m/s", "about 0.6 m (main text, Fig. precession a)",
-                 f"{hp['rc']:.3f} m", _within(hp["rc"], 0.6, 0.05), f"{tl['rc']:.3f} m",
-                 _within(tl["rc"], 0.6, 0.05), "agreement: within 0.05 m of 0.6 m"),
+                 [(f"{n[m.key]['rc']:.3f} m", _within(n[m.key]["rc"], 0.6, 0.05)) for m in TABLE_MODELS],
+                 "agreement: within 0.05 m of 0.6 m"),
         ModelRow("|precession| of an eccentric orbit, heavy car, D = 13.9 cm",
-                 "about 60 deg (pi/3, Fig. precession b)", f"{abs(hp['eccentric']):.0f} deg (r0 = 0.8 m, heading 90 deg)",
-                 _within(abs(hp["eccentric"]), 60.0, 15.0), f"{abs(tl['eccentric']):.0f} deg",
-                 _within(abs(tl["eccentric"]), 60.0, 15.0),
-                 "agreement: within 15 deg. The tilt model is much closer. What would have to change is the "
-                 "steepness of k(r) at r_c: omega^2 = 1 + r_c k'_c/k_c is "
-                 f"{1 + hp['steepness']:.2f} / {1 + tl['steepness']:.2f} in the models (height-profile / tilt), "
-                 f"and 60 deg per period needs {(6 / 5) ** 2:.2f} (2 pi/omega = 300 deg). The paper takes k(r) from "
-                 "measured trajectories (Fig. vehicleMech c); the model takes it from the membrane alone"),
+                 "about 60 deg (pi/3, Fig. precession b)",
+                 [(f"{abs(n[m.key]['eccentric']):.0f} deg (r0 = 0.8 m, heading 90 deg)",
+                   _within(abs(n[m.key]["eccentric"]), 60.0, 15.0)) for m in TABLE_MODELS],
+                 "agreement: within 15 deg. What would have to change is the steepness of k(r) at r_c: "
+                 "omega^2 = 1 + r_c k'_c/k_c is " + _per_model(n, lambda m: f"{1 + m['steepness']:.2f}")
+                 + f" in the models, and 60 deg per period needs {(6 / 5) ** 2:.2f} (2 pi/omega = 300 deg). The "
+                 "paper takes k(r) from measured trajectories (Fig. vehicleMech c); the model takes it from the "
+                 "membrane alone"),
         *[_precession_row(name, n) for name in ("paper-D5.3", "paper-D9.6", "paper-D13.9")],
         ModelRow("light car (45 g, R_v = 4 cm), r0 = 0.69 m, heading 90 deg, v = 0.11 m/s",
-                 "+22 +- 16 deg, prograde (4 of 5 trials; main text)", light[0.69][0], light_ok[0.69][0],
-                 light[0.69][1], light_ok[0.69][1],
+                 "+22 +- 16 deg, prograde (4 of 5 trials; main text)", list(zip(light[0.69], light_ok[0.69])),
                  "agreement: within 16 deg. The paper gives neither the light car's L_c (the preset takes "
                  f"{100 * Vehicle.preset('paper-light').com_offset:.1f} cm) nor this trial's depression (D = 17 cm "
                  "taken, as in Fig. prograde c); both set where its circular orbit lies. L_c that would agree "
-                 f"(scanned 0.40-0.60 cm; height-profile / tilt): {offsets[0.69]}"),
+                 f"(scanned 0.40-0.60 cm): {offsets[0.69]}"),
         ModelRow("light car, D = 17 cm, r0 = 0.2 m, heading 90 deg, v = 0.11 m/s", "+51 deg (Fig. prograde c)",
-                 light[0.2][0], light_ok[0.2][0], light[0.2][1], light_ok[0.2][1],
+                 list(zip(light[0.2], light_ok[0.2])),
                  "agreement: within 10 deg. The orbit from 0.2 m is far from circular, so the magnitude hangs "
-                 f"on the unknown L_c; L_c that would agree (height-profile / tilt): {offsets[0.2]}"),
-        ModelRow("typical tilt, heavy car (r = 0.6 m, D = 9.6 cm)", "about 10 deg (S1)",
-                 f"{hp['tilt']:.1f} deg", "differs", f"{tl['tilt']:.1f} deg", "differs",
-                 f"the paper's own numbers fix the tilt on its circular orbit: r_c = 0.6 m at v = 0.2 m/s with "
-                 f"C = 0.074 needs k(r_c) = v^2/r_c, a tilt of {needed[0.2]:.1f} deg, which both models come close "
-                 f"to; a tilt of 10 deg at r = 0.6 m would put a circular orbit there only at v = {fast:.2f} m/s. "
-                 "The 10 deg is a round figure (S1); the measured tilts (Fig. vehicleMech c) are not given in "
-                 "the text"),
+                 f"on the unknown L_c; L_c that would agree: {offsets[0.2]}"),
+    ]
+
+
+def _tilt_row(n) -> ModelRow:
+    # k(r_c) = v^2 / r_c = C g sin(gamma) cos(gamma): the tilt the paper's own r_c and v imply
+    needed = 0.5 * math.degrees(math.asin(2 * V_HEAVY**2 / 0.6 / (HEAVY.turning * GRAVITY)))
+    fast = math.sqrt(0.6 * HEAVY.turning * GRAVITY * math.sin(math.radians(10)) * math.cos(math.radians(10)))
+    return ModelRow("typical tilt, heavy car (r = 0.6 m, D = 9.6 cm)", "about 10 deg (S1)",
+                    [(f"{n[m.key]['tilt']:.1f} deg", "differs") for m in TABLE_MODELS],
+                    f"the paper's own numbers fix the tilt on its circular orbit: r_c = 0.6 m at v = 0.2 m/s with "
+                    f"C = 0.074 needs k(r_c) = v^2/r_c, a tilt of {needed:.1f} deg, which the models come close "
+                    f"to; a tilt of 10 deg at r = 0.6 m would put a circular orbit there only at v = {fast:.2f} m/s. "
+                    "The 10 deg is a round figure (S1); the measured tilts (Fig. vehicleMech c) are not given in "
+                    "the text")
+
+
+def _two_car_rows(n) -> list:
+    """The table's rows of the two-car experiments (cohesion, the controller)."""
+    sheets = "; ".join(f"{m.key}: " + "; ".join(
+        f"D = {100 * DEPRESSIONS[name]:.1f} cm {_contacts(table)}" for name, table in n[m.key]["cohesion_sheets"].items())
+        for m in TABLE_MODELS)
+    separations = ", ".join(
+        f"{ratio:g}: " + " / ".join(f"{n[m.key]['cohesion'][k]['separation_at_30s']:.3f}" for m in TABLE_MODELS)
+        + " m" for k, ratio in enumerate(r["m21"] for r in n[TABLE_MODELS[0].key]["cohesion"]))
+    return [
         ModelRow("cohesion on the two-car sheet: m21 = 1.00 does not merge, 1.37 does (Fig. merge b, Movie S5)",
                  "no merger for 1.00 within 30 s; merger for 1.37",
-                 *_merges(hp["cohesion"]), *_merges(tl["cohesion"]),
-                 "on the flat sheet (paper-flat) both models attract too weakly; the tilt model more weakly "
-                 "still (separation at 30 s, m21 = " + ", ".join(
-                     f"{a['m21']:g}: {a['separation_at_30s']:.3f} / {b['separation_at_30s']:.3f} m"
-                     for a, b in zip(hp["cohesion"], tl["cohesion"])) + ", height-profile / tilt)"),
+                 [_merges(n[m.key]["cohesion"]) for m in TABLE_MODELS],
+                 f"on the flat sheet (paper-flat) every model attracts too weakly (separation at 30 s, m21 = "
+                 f"{separations})"),
         ModelRow("time to contact, m21 = 1.30 and 1.37", "about 25 s and 12 s (main text, Fig. merge c)",
-                 _contacts(hp["cohesion"]), "differs", _contacts(tl["cohesion"]), "differs",
+                 [(_contacts(n[m.key]["cohesion"]), "differs") for m in TABLE_MODELS],
                  "what would have to change: the sheet's depression, which the paper does not give for the "
                  "two-car runs (it says only 'relatively flat'). On deeper sheets the same pairs (m21 = "
                  + ", ".join(f"{r:g}" for r in CONTACT_RATIOS) + f") touch sooner, but m21 = 1 too: {sheets}"),
         ModelRow("controller margin b / 2R_v against A (gamma0 = 15 deg, v(0) = 0.15 m/s)",
                  "grows with A; A >= 4 avoids contact, A = 0 and 2 collide (Fig. escape e-f)",
-                 _margins(hp["controller"]), _controller_agrees(hp["controller"]), _margins(tl["controller"]),
-                 _controller_agrees(tl["controller"]),
-                 f"the model's tilt of the leader at its start is {hp['controller'][0]['initial_tilt_deg']:.1f} / "
-                 f"{tl['controller'][0]['initial_tilt_deg']:.1f} deg, far below gamma0 = 15 deg, so the "
-                 "controller slows it to the clip and the trailer runs into it; with gamma0 set to the start "
-                 "tilt the margins are " + _margins(hp["matched"]) + " / " + _margins(tl["matched"])
+                 [(_margins(n[m.key]["controller"]), _controller_agrees(n[m.key]["controller"]))
+                  for m in TABLE_MODELS],
+                 "the model's tilt of the leader at its start is "
+                 + _per_model(n, lambda m: f"{m['controller'][0]['initial_tilt_deg']:.1f}")
+                 + " deg, far below gamma0 = 15 deg, so the controller slows it to the clip and the trailer "
+                 "runs into it; with gamma0 set to the start tilt the margins are "
+                 + _per_model(n, lambda m: _margins(m["matched"]))
                  + ". What would have to change: gamma0 against the tilt the car reads; by the paper's law "
                  "v(0) = v0 means its IMU read gamma0 = 15 deg at the start, about twice the model's tilt"),
     ]
-    return Section("models", "The slope that turns a car: two models against the experiments",
+
+
+def slope_models(ctx: Context) -> Section:
+    """The three slope models side by side against every experimental number of the paper."""
+    n = {model.key: _model_numbers(ctx, model) for model in TABLE_MODELS}
+    rows = [*_orbit_rows(n), _tilt_row(n), *_two_car_rows(n)]
+    headers = ["quantity", "the paper reports (experiment)"]
+    for model in TABLE_MODELS:
+        headers += [model.header, "agreement"]
+    return Section("models", "The slope that turns a car: three models against the experiments",
                    "main text; S1; S9 (eq. analSlnMem, Fig. 6a)", _models_notes(), [], rows,
-                   headers=("quantity", "the paper reports (experiment)", "height-profile (exact annulus)",
-                            "agreement", "tilt (default)", "agreement", "note: what would have to change"))
+                   headers=(*headers, "note: what would have to change"))
 
 
 SECTIONS.insert(0, slope_models)
