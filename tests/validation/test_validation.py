@@ -85,6 +85,24 @@ def test_cheap_claims_computed_with_the_default_model():
     json.dumps(card)  # every value is JSON (no numpy scalars)
 
 
+def test_a_claim_the_model_cannot_compute_is_a_miss_with_its_error_and_the_rest_are_scored(monkeypatch):
+    claims = select(load_claims(), CHEAP)
+
+    def tips_over(ctx, **args):
+        raise ValueError("the car would tip over on its chassis")
+
+    monkeypatch.setitem(MEASURES, claims[1].measure, tips_over)
+    card = validation.validate(validation.model("default"), CHEAP)
+    rows = {r["id"]: r for r in card["claims"]}
+    failed = rows[claims[1].id]
+    assert failed["model"] is None and not failed["agrees"] and failed["deviation"] is None
+    assert failed["error"] == "ValueError: the car would tip over on its chassis"
+    assert failed["model_text"].startswith("not computed (ValueError: the car would tip over")
+    assert card["n_claims"] == 3 and card["n_agree"] == 2 and all(rows[c.id]["agrees"] for c in (claims[0], claims[2]))
+    assert summary_line(card).endswith("claims agree; held out: 2 of 3; 1 not computed (see their error)")
+    json.dumps(card)
+
+
 def test_a_calibrated_parameter_changes_what_the_measures_see():
     model = validation.model("default").with_parameters({"paper-heavy.com_offset": 0.012})
     row = score(select(load_claims(), ["turning-constant-theory"])[0], Context(model))

@@ -143,15 +143,27 @@ def select(claims: list[Claim], ids) -> list[Claim]:
 
 
 def score(claim: Claim, ctx: Context) -> dict:
-    """One row of the scorecard: the claim computed with ``ctx.model``."""
-    result = MEASURES[claim.measure](ctx, **claim.args)
-    value = result.value if result.value is None or isinstance(result.value, str) else float(result.value)
+    """One row of the scorecard: the claim computed with ``ctx.model``.
+
+    A model that cannot run the claim's scenario (a ValueError: a car that
+    would tip over on its chassis, an integration that gives up, a parameter
+    outside what a scenario allows) gives no value: the row says why under
+    ``error``, does not agree, and the other claims are still computed."""
+    try:
+        result = MEASURES[claim.measure](ctx, **claim.args)
+        value = result.value if result.value is None or isinstance(result.value, str) else float(result.value)
+        text, error = result.text, None
+    except ValueError as exc:
+        value, error = None, f"{type(exc).__name__}: {exc}"
+        text = f"not computed ({error})"
     agrees = bool(claim.agrees(value))
     paper = claim.paper if claim.paper is not None else claim.paper_text()
     row = dict(id=claim.id, where=claim.where, quantity=claim.quantity, paper=paper,
-               paper_text=claim.paper_text(), model=value, model_text=result.text, agrees=agrees,
+               paper_text=claim.paper_text(), model=value, model_text=text, agrees=agrees,
                held_out=claim.held_out, rule=claim.rule, unit=claim.unit,
                deviation=claim.deviation(value))
+    if error is not None:
+        row["error"] = error
     if not agrees and claim.reason:
         row["reason"] = claim.reason
     return row

@@ -32,9 +32,12 @@ def validate(model: Model, ids=None, progress: Optional[Callable[[float], None]]
 
 
 def summary_line(card: dict) -> str:
-    """One line: how many claims agree, overall and held out."""
+    """One line: how many claims agree, overall and held out (and how many
+    the model could not compute, if any)."""
+    failed = sum("error" in row for row in card["claims"])
     return (f"model {card['model']}: {card['n_agree']} of {card['n_claims']} claims agree; "
-            f"held out: {card['n_held_out_agree']} of {card['n_held_out']}")
+            f"held out: {card['n_held_out_agree']} of {card['n_held_out']}"
+            + (f"; {failed} not computed (see their error)" if failed else ""))
 
 
 def contradiction_notes(card: dict, preset: str, claims: list[Claim] | None = None) -> list[str]:
