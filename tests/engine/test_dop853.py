@@ -225,6 +225,7 @@ def test_rhs_evaluation_count():
 # ------------------------------------------------------------ non-finite
 
 
+@pytest.mark.slow  # a kernel of its own, compiled for this test alone
 def test_non_finite_rhs_stops_with_status_minus_2():
     ts = np.linspace(0.0, 1.0, 11)
     sol = P.solve(riccati, [1.0], (0.0, 1.0), run=[0.5], sample_times=ts)  # NaN from t = 0.5

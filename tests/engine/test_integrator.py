@@ -158,6 +158,7 @@ def test_adaptive_matches_dop853_and_error_scales_with_rtol():
     assert 0.75 < slope < 1.25, slope
 
 
+@pytest.mark.slow  # each integrator compiled again for array tolerances (about 28 s)
 @MODULES
 def test_array_tolerances_equal_scalar(M):
     shared = (np.array([1.5, 1.0, 3.0, 1.0]),)
@@ -276,6 +277,7 @@ def test_max_steps(M):
 # ------------------------------------------------------------ non-finite
 
 
+@pytest.mark.slow  # a kernel of its own, compiled for this test alone
 def test_non_finite_rhs_stops_with_status_minus_2():
     ts = np.linspace(0.0, 1.0, 11)
     sol = D.solve(riccati, [1.0], (0.0, 1.0), run=[0.5], sample_times=ts)  # NaN from t = 0.5

@@ -129,6 +129,7 @@ def _exit_0_or_2(result, what):
         assert len(lines) == 1 and lines[0].startswith("error:") and len(lines[0]) < 600, (what, result.stderr)
 
 
+@pytest.mark.slow  # some 18 s of damaged files through every reader
 def test_damaged_recordings_and_point_clouds(tmp_path):
     exits = {0: 0, 2: 0}
     for n, (command, label, data) in enumerate(cases()):
