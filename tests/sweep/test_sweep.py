@@ -396,6 +396,7 @@ def test_local_process_cluster_from_the_command_line(tmp_path):
     same_bits(read_dataset(tmp_path / "local.nc"), read_dataset(tmp_path / "dask.nc"))
 
 
+@pytest.mark.slow  # a noisy sweep three ways, one of them on a local Dask cluster (about 17 s)
 def test_a_noisy_sweep_gives_mean_and_spread_the_same_however_split(tmp_path, loopback_cluster):
     """Each point's trials draw from (seed, trial) alone: one chunk, one
     point per chunk or Dask give the same bits, and a point equals the ensemble
