@@ -74,7 +74,6 @@ def test_shares_stack_with_the_event_logs_padded_as_one_batch_pads_them():
 def test_the_shares_are_the_same_whatever_the_thread_count():
     assert threads.n_shares(0) == 1 and threads.n_shares(5) == 5 and threads.n_shares(40) == 8
     assert threads.n_shares(1000) == 8 and threads.n_shares(100_000) == 100_000 // 128
-    assert threads.n_shares(40, smallest=16) == 2
 
 
 def test_a_grid_batch_gives_the_same_results_bit_for_bit_on_one_thread_and_on_several():

@@ -34,12 +34,11 @@ MIN_SHARES = 8  # shares of a smaller batch, for the threads
 _FILLS = {5: -1, 6: 0}
 
 
-def n_shares(n_runs: int, smallest: int = 1) -> int:
+def n_shares(n_runs: int) -> int:
     """Shares of a batch of ``n_runs``: about ``CHUNK_RUNS`` runs each, at
     least ``MIN_SHARES`` (for the threads; the thread count is not read, so
-    the shares, and the lanes' grouping of the runs, do not depend on it),
-    none under ``smallest`` runs, at least one."""
-    return max(1, min(n_runs // smallest, max(MIN_SHARES, n_runs // CHUNK_RUNS)))
+    the shares do not depend on it), at most one a run, at least one."""
+    return max(1, min(n_runs, max(MIN_SHARES, n_runs // CHUNK_RUNS)))
 
 
 def stack_results(parts):
