@@ -21,6 +21,7 @@ from ..io.files import save_figure
 from ..physics import speed as speed_laws
 from ..physics.membrane import Membrane
 from ..physics.vehicle import GRAVITY, Vehicle, imbalance, turning_constant
+from ..validation.models import model as validation_model
 from .html import ModelRow, Row, Section
 from .movies import movie_section
 from .scorecard import scorecard_section
@@ -696,27 +697,15 @@ LIGHT_TARGETS = ((0.69, 22.0, 16.0), (0.2, 51.0, 10.0))  # (r0 m, paper's preces
 LIGHT_OFFSETS = np.linspace(0.004, 0.006, 9)  # m: L_c of the light car, which the paper does not give
 
 
-@dataclasses.dataclass(frozen=True)
-class TableModel:
-    """A slope model of the comparison table: the membrane's ``slope`` and
-    ``green`` (docs/membrane.md) and the column's truthful name."""
-
-    key: str
-    slope: str
-    green: str
-    header: str
-
-    def sheet(self, preset: str) -> Membrane:
-        return Membrane.preset(preset, slope=self.slope, green=self.green)
-
-
-TABLE_MODELS = (
-    TableModel("height-profile", "height-profile", "exact", "height-profile (exact annulus)"),
-    TableModel("paper-procedure", "height-profile", "disc",
-               "the paper's procedure (flat disc's images, height-profile)"),
-    TableModel("tilt", "tilt", "exact", "tilt (default)"),
-)
-ORDER = " / ".join(m.key for m in TABLE_MODELS)  # how a note lists one value per model
+# The comparison table's columns: models of `rubbersheet validate` (validation.models, which holds each
+# one's slope and Green's function), each column named for what it computes.
+TABLE_HEADERS = {
+    "height-profile": "height-profile (exact annulus)",
+    "paper-procedure": "the paper's procedure (flat disc's images, height-profile)",
+    "default": "tilt (default)",
+}
+TABLE_MODELS = tuple(validation_model(name) for name in TABLE_HEADERS)
+ORDER = " / ".join(m.name for m in TABLE_MODELS)  # how a note lists one value per model
 
 
 def _degrees(angle):
@@ -821,14 +810,14 @@ def _controller_agrees(table):
 
 def _per_model(n, text):
     """``text(numbers)`` for each model, joined in the table's order."""
-    return " / ".join(text(n[m.key]) for m in TABLE_MODELS)
+    return " / ".join(text(n[m.name]) for m in TABLE_MODELS)
 
 
 def _precession_row(name, n, tolerance=0.1):
     depth = 100 * DEPRESSIONS[name]
     cells = []
     for model in TABLE_MODELS:
-        r0, prec, rc = n[model.key]["fig2d"][name]
+        r0, prec, rc = n[model.name]["fig2d"][name]
         near = abs(r0 - rc) <= tolerance and prec < 0
         cells.append((f"retrograde; smallest, {prec:.0f} deg, from r0 = {r0:.2f} m (r_c = {rc:.3f} m)",
                       "agrees" if near else "differs"))
@@ -853,18 +842,18 @@ def _models_notes() -> str:
 def _orbit_rows(n) -> list:
     """The table's rows of the heavy and the light car on the sheet."""
     light = {r0: [(f"{p:+.0f} deg" if math.isfinite(p) else "no bound orbit") + f" ({o})"
-                  for p, o in (n[m.key]["light"][r0] for m in TABLE_MODELS)] for r0 in (0.69, 0.2)}
-    light_ok = {r0: [_within(n[m.key]["light"][r0][0], target, tol) for m in TABLE_MODELS]
+                  for p, o in (n[m.name]["light"][r0] for m in TABLE_MODELS)] for r0 in (0.69, 0.2)}
+    light_ok = {r0: [_within(n[m.name]["light"][r0][0], target, tol) for m in TABLE_MODELS]
                 for r0, target, tol in LIGHT_TARGETS}
     offsets = {r0: _per_model(n, lambda m: _offsets_text(m["light_offsets"][r0])) for r0 in (0.69, 0.2)}
     return [
         ModelRow("circular orbit r_c, heavy car, D = 13.9 cm, v = 0.2 m/s", "about 0.6 m (main text, Fig. precession a)",
-                 [(f"{n[m.key]['rc']:.3f} m", _within(n[m.key]["rc"], 0.6, 0.05)) for m in TABLE_MODELS],
+                 [(f"{n[m.name]['rc']:.3f} m", _within(n[m.name]["rc"], 0.6, 0.05)) for m in TABLE_MODELS],
                  "agreement: within 0.05 m of 0.6 m"),
         ModelRow("|precession| of an eccentric orbit, heavy car, D = 13.9 cm",
                  "about 60 deg (pi/3, Fig. precession b)",
-                 [(f"{abs(n[m.key]['eccentric']):.0f} deg (r0 = 0.8 m, heading 90 deg)",
-                   _within(abs(n[m.key]["eccentric"]), 60.0, 15.0)) for m in TABLE_MODELS],
+                 [(f"{abs(n[m.name]['eccentric']):.0f} deg (r0 = 0.8 m, heading 90 deg)",
+                   _within(abs(n[m.name]["eccentric"]), 60.0, 15.0)) for m in TABLE_MODELS],
                  "agreement: within 15 deg. What would have to change is the steepness of k(r) at r_c: "
                  "omega^2 = 1 + r_c k'_c/k_c is " + _per_model(n, lambda m: f"{1 + m['steepness']:.2f}")
                  + f" in the models, and 60 deg per period needs {(6 / 5) ** 2:.2f} (2 pi/omega = 300 deg). The "
@@ -889,7 +878,7 @@ def _tilt_row(n) -> ModelRow:
     needed = 0.5 * math.degrees(math.asin(2 * V_HEAVY**2 / 0.6 / (HEAVY.turning * GRAVITY)))
     fast = math.sqrt(0.6 * HEAVY.turning * GRAVITY * math.sin(math.radians(10)) * math.cos(math.radians(10)))
     return ModelRow("typical tilt, heavy car (r = 0.6 m, D = 9.6 cm)", "about 10 deg (S1)",
-                    [(f"{n[m.key]['tilt']:.1f} deg", "differs") for m in TABLE_MODELS],
+                    [(f"{n[m.name]['tilt']:.1f} deg", "differs") for m in TABLE_MODELS],
                     f"the paper's own numbers fix the tilt on its circular orbit: r_c = 0.6 m at v = 0.2 m/s with "
                     f"C = 0.074 needs k(r_c) = v^2/r_c, a tilt of {needed:.1f} deg, which the models come close "
                     f"to; a tilt of 10 deg at r = 0.6 m would put a circular orbit there only at v = {fast:.2f} m/s. "
@@ -899,26 +888,26 @@ def _tilt_row(n) -> ModelRow:
 
 def _two_car_rows(n) -> list:
     """The table's rows of the two-car experiments (cohesion, the controller)."""
-    sheets = "; ".join(f"{m.key}: " + "; ".join(
-        f"D = {100 * DEPRESSIONS[name]:.1f} cm {_contacts(table)}" for name, table in n[m.key]["cohesion_sheets"].items())
+    sheets = "; ".join(f"{m.name}: " + "; ".join(
+        f"D = {100 * DEPRESSIONS[name]:.1f} cm {_contacts(table)}" for name, table in n[m.name]["cohesion_sheets"].items())
         for m in TABLE_MODELS)
     separations = ", ".join(
-        f"{ratio:g}: " + " / ".join(f"{n[m.key]['cohesion'][k]['separation_at_30s']:.3f}" for m in TABLE_MODELS)
-        + " m" for k, ratio in enumerate(r["m21"] for r in n[TABLE_MODELS[0].key]["cohesion"]))
+        f"{ratio:g}: " + " / ".join(f"{n[m.name]['cohesion'][k]['separation_at_30s']:.3f}" for m in TABLE_MODELS)
+        + " m" for k, ratio in enumerate(r["m21"] for r in n[TABLE_MODELS[0].name]["cohesion"]))
     return [
         ModelRow("cohesion on the two-car sheet: m21 = 1.00 does not merge, 1.37 does (Fig. merge b, Movie S5)",
                  "no merger for 1.00 within 30 s; merger for 1.37",
-                 [_merges(n[m.key]["cohesion"]) for m in TABLE_MODELS],
+                 [_merges(n[m.name]["cohesion"]) for m in TABLE_MODELS],
                  f"on the flat sheet (paper-flat) every model attracts too weakly (separation at 30 s, m21 = "
                  f"{separations})"),
         ModelRow("time to contact, m21 = 1.30 and 1.37", "about 25 s and 12 s (main text, Fig. merge c)",
-                 [(_contacts(n[m.key]["cohesion"]), "differs") for m in TABLE_MODELS],
+                 [(_contacts(n[m.name]["cohesion"]), "differs") for m in TABLE_MODELS],
                  "what would have to change: the sheet's depression, which the paper does not give for the "
                  "two-car runs (it says only 'relatively flat'). On deeper sheets the same pairs (m21 = "
                  + ", ".join(f"{r:g}" for r in CONTACT_RATIOS) + f") touch sooner, but m21 = 1 too: {sheets}"),
         ModelRow("controller margin b / 2R_v against A (gamma0 = 15 deg, v(0) = 0.15 m/s)",
                  "grows with A; A >= 4 avoids contact, A = 0 and 2 collide (Fig. escape e-f)",
-                 [(_margins(n[m.key]["controller"]), _controller_agrees(n[m.key]["controller"]))
+                 [(_margins(n[m.name]["controller"]), _controller_agrees(n[m.name]["controller"]))
                   for m in TABLE_MODELS],
                  "the model's tilt of the leader at its start is "
                  + _per_model(n, lambda m: f"{m['controller'][0]['initial_tilt_deg']:.1f}")
@@ -932,11 +921,11 @@ def _two_car_rows(n) -> list:
 
 def slope_models(ctx: Context) -> Section:
     """The three slope models side by side against every experimental number of the paper."""
-    n = {model.key: _model_numbers(ctx, model) for model in TABLE_MODELS}
+    n = {model.name: _model_numbers(ctx, model) for model in TABLE_MODELS}
     rows = [*_orbit_rows(n), _tilt_row(n), *_two_car_rows(n)]
     headers = ["quantity", "the paper reports (experiment)"]
     for model in TABLE_MODELS:
-        headers += [model.header, "agreement"]
+        headers += [TABLE_HEADERS[model.name], "agreement"]
     return Section("models", "The slope that turns a car: three models against the experiments",
                    "main text; S1; S9 (eq. analSlnMem, Fig. 6a)", _models_notes(), [], rows,
                    headers=(*headers, "note: what would have to change"))
