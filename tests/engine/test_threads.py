@@ -71,7 +71,7 @@ def test_shares_stack_with_the_event_logs_padded_as_one_batch_pads_them():
     assert stacked[5].dtype == np.int64 and stacked[9].tolist() == [1, 1, 0, 0, 0, 2]
 
 
-def test_the_shares_are_the_same_whatever_the_thread_count():
+def test_the_number_of_shares_depends_on_the_runs_alone():
     assert threads.n_shares(0) == 1 and threads.n_shares(5) == 5 and threads.n_shares(40) == 8
     assert threads.n_shares(1000) == 8 and threads.n_shares(100_000) == 100_000 // 128
 
