@@ -8,7 +8,9 @@ pure-Python right-hand side integrated by ``solve_ivp`` (RK45, the same
 tolerances and terminal events), run in the same process on a subset. Checks the engine's end points against a
 tight reference (the engine at rtol 1e-13) and against SciPy, and prints the
 cost of one right-hand-side evaluation, alone and a lane in lock-step. Both
-integrators are timed.
+integrators are timed, in lanes (compiled first if they are not in numba's
+cache) and, for the default integrator, also one run after another, as a
+batch runs until the lanes are compiled (``engine.builtin.batch_for``).
 
 Run: python benchmarks/bench_engine.py [n_runs [n_scipy]]
 The last line is the ratio SciPy / engine (time per run, measured in this run).
@@ -89,22 +91,24 @@ def lane_rhs_loop(t, y, shared, params, columns, n):
     return acc
 
 
-def batch(field, y0s, integrator, rtol=RTOL, atol=ATOL):
-    """The batch, and its time per run (s)."""
+def batch(field, y0s, integrator, rtol=RTOL, atol=ATOL, lanes=True):
+    """The batch, in lanes or one run after another, and its time per run (s)."""
     t = time.perf_counter()
-    run = simulate(field, [CAR] * len(y0s), y0s, DURATION, sample_rate=0, rtol=rtol, atol=atol, coupled=False,
-                   integrator=integrator)
+    with builtin.lanes_chosen(lanes):
+        run = simulate(field, [CAR] * len(y0s), y0s, DURATION, sample_rate=0, rtol=rtol, atol=atol,
+                       coupled=False, integrator=integrator)
     return run, (time.perf_counter() - t) / len(y0s)
 
 
 def main(n_runs=1000, n_scipy=10):
     field = MembraneField(SHEET)
     y0s = starts(n_runs)
-    for integrator in ("auto", "dopri5"):  # load (or compile) the cached engine first
-        simulate(field, [CAR] * 2, y0s[:2], 1.0, sample_rate=0, rtol=RTOL, atol=ATOL, coupled=False,
-                 integrator=integrator)
+    for integrator, lanes in (("auto", True), ("auto", False), ("dopri5", True)):  # load (or compile) first
+        batch(field, y0s[:2], integrator, lanes=lanes)
     run5, engine5 = batch(field, y0s, "dopri5")
     run, engine = batch(field, y0s, "auto")
+    alone, engine_alone = batch(field, y0s, "auto", lanes=False)
+    assert all(np.array_equal(a, b) for a, b in zip(run.final, alone.final))
     t = time.perf_counter()
     ref_scipy = np.array([scipy_run(y0) for y0 in y0s[:n_scipy]])
     scipy_time = (time.perf_counter() - t) / n_scipy
@@ -136,6 +140,9 @@ def main(n_runs=1000, n_scipy=10):
     print(f"engine, default integrator (DOP853 at this rtol), batch on {nb.get_num_threads()} threads: "
           f"{engine * 1e3:.4f} ms per run, {run.n_steps.mean():.0f} steps per run; end points within "
           f"{end_error:.2e} m of the reference (50 runs)")
+    print(f"the same, one run after another (until the lanes are compiled): {engine_alone * 1e3:.4f} ms per "
+          f"run, {engine_alone / engine:.2f}x the lanes; {scipy_time / engine_alone:.0f}x SciPy; the same end "
+          "points bit for bit")
     print(f"engine with DOPRI5: {engine5 * 1e3:.4f} ms per run, {run5.n_steps.mean():.0f} steps per run; "
           f"end points within {end_error5:.2e} m; {scipy_time / engine5:.0f}x SciPy")
     print(f"naive SciPy solve_ivp RK45 (pure-Python rhs): {scipy_time * 1e3:.1f} ms per run ({n_scipy} runs); "

@@ -11,6 +11,7 @@ from rubbersheet.spacetime import cached
 def test_every_entry_point_has_a_target():
     covered = {d.__name__ for target in precompile.TARGETS for d in target.dispatchers()}
     entry_points = ({builtin.compiled(f).__name__ for pair in builtin.ENTRY_POINTS.values() for f in pair}
+                    | {builtin.compiled(f).__name__ for f in (*builtin.ONE_BY_ONE.values(), *builtin.LONE.values())}
                     | {"observe_samples"})
     integrators = {name for name, f in vars(cached).items() if name.endswith(("_integrate", "_monitor"))
                    and getattr(f, "__module__", None) == cached.__name__}
@@ -27,7 +28,7 @@ def test_a_compiled_target_is_not_compiled_again():
 
 
 def test_an_unknown_target_is_named_with_the_allowed_ones():
-    with pytest.raises(ValueError, match=r"unknown target 'dop853'; allowed: dop853_membrane, "):
+    with pytest.raises(ValueError, match=r"unknown target 'dop853'; allowed: dop853_membrane_lone, dop853_membrane, "):
         precompile.compile_engines(["dop853"])
 
 
@@ -40,7 +41,8 @@ def test_the_api_offers_it():
 def test_a_batch_compiles_in_the_chain_of_the_entry_points_it_calls():
     chains = precompile._chains(precompile._chosen(None))
     assert [[target.name for target in chain] for chain in chains] == [
-        ["dop853_membrane", "dop853_membrane_batch"], ["dopri_membrane", "dopri_membrane_batch"],
+        ["dop853_membrane_lone", "dop853_membrane_runs", "dop853_membrane_batch"], ["dop853_membrane"],
+        ["dopri_membrane_lone", "dopri_membrane_runs", "dopri_membrane_batch"], ["dopri_membrane"],
         ["dop853_grid", "dop853_grid_batch"], ["dopri_grid", "dopri_grid_batch"],
         ["schwarzschild_geodesic"], ["vehicle_geodesic"]]
     alone = precompile._chains(precompile._chosen(["dop853_membrane_batch", "vehicle_geodesic"]))

@@ -1,5 +1,5 @@
 """The lock-step batch (engine.lanes, the membrane's batch entry points)
-against the one-run integrator (builtin.dop853_membrane, dopri_membrane):
+against the one-run integrator (builtin.dop853_membrane_lone, dopri_membrane_lone):
 identical results, bit for bit, for every field of the result, in every way
 a run can go. DOPRI5's lanes are in the slow set (their entry point
 compiles in about 100 s)."""
@@ -19,8 +19,8 @@ from rubbersheet.physics import speed
 from rubbersheet.physics.vehicle import Vehicle
 
 HEAVY, LIGHT = Vehicle.preset("paper-heavy"), Vehicle.preset("paper-light")
-ENTRY_POINTS = {"dop853": (builtin.dop853_membrane_batch, builtin.dop853_membrane),
-                "dopri5": (builtin.dopri_membrane_batch, builtin.dopri_membrane)}
+ENTRY_POINTS = {"dop853": (builtin.dop853_membrane_batch, builtin.dop853_membrane_lone),
+                "dopri5": (builtin.dopri_membrane_batch, builtin.dopri_membrane_lone)}
 BOTH = pytest.mark.parametrize("integrator", ["dop853", pytest.param("dopri5", marks=pytest.mark.slow)])
 
 

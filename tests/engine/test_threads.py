@@ -97,4 +97,4 @@ def test_a_grid_batch_gives_the_same_results_bit_for_bit_on_one_thread_and_on_se
     one, several = results
     for name in ("states", "observed", "final", "t_end", "n_steps"):
         np.testing.assert_array_equal(getattr(one, name), getattr(several, name))
-    assert builtin.compiled(builtin.dop853_grid_batch) is builtin.dop853_grid_share
+    assert builtin.compiled(builtin.dop853_grid_batch) is builtin.dop853_grid_batch.share

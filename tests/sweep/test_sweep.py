@@ -434,3 +434,19 @@ def test_an_axis_over_the_noise_makes_every_point_an_ensemble(tmp_path):
     assert noisy.precession_deg.item() != v["precession_deg"]
     with pytest.raises(SweepError, match="vehicle.<k>.noise.<key> \\(heading_diffusion"):
         load_sweep(write_sweep(tmp_path, '"vehicle.0.noise.heading" = [0.0]', name="bad.toml"))
+
+
+def test_a_large_sweep_runs_its_lone_cars_in_lanes_and_a_small_one_leaves_the_choice(monkeypatch):
+    """Each chunk is too small to choose the lanes (engine.builtin.batch_for),
+    so a sweep of LANES_FROM_RUNS points or more chooses them for all of its chunks."""
+    from rubbersheet.engine import builtin
+    from rubbersheet.sweep import run as sweep_run
+
+    assert sweep_run._lanes_for(builtin.LANES_FROM_RUNS) is True
+    assert sweep_run._lanes_for(builtin.LANES_FROM_RUNS - 1) is None
+    seen = []
+    monkeypatch.setattr(sweep_run, "compute_chunk", lambda sweep, start, stop: seen.append(builtin._LANES_CHOSEN[-1]))
+    for lanes in (True, None):
+        list(sweep_run._local_results(None, [(0, 1), (1, 2)], lanes))
+        sweep_run._dask_chunk(None, 0, 1, lanes)
+    assert seen == [True, True, True, None, None, None]

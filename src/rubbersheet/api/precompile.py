@@ -35,9 +35,9 @@ class Target:
     """A group of entry points called ``name``: its numba dispatchers
     (``dispatchers()``), the small run (``warm_up()``) that reaches them, and
     the target to compile before it in the same process (``calls``): the grid
-    batches call that target's entry point, the membrane's batches (lanes)
-    share its right-hand sides, observer and Green's functions (some 10 s of
-    compiling they would otherwise repeat)."""
+    batches and the membrane's runs one by one call that target's entry
+    point, the membrane's lanes share its right-hand side, observer and
+    Green's functions (some 10 s of compiling they would otherwise repeat)."""
 
     name: str
     dispatchers: Callable[[], Sequence]
@@ -62,12 +62,19 @@ def _sheet_and_car():
     return Membrane.preset("paper-D13.9"), Vehicle.preset("paper-heavy")
 
 
-def _vehicle_run(integrator: str, grid: bool, batch: bool):
-    """A 0.5 s run of the heavy car (two lone cars for a batch) on paper-D13.9
-    or on a small grid of a paraboloid, sampled at 2 Hz (the observer compiles too)."""
+def _vehicle_run(integrator: str, grid: bool = False, cars: int = 1, coupled: bool = True,
+                 lanes: Optional[bool] = None):
+    """A 0.5 s run of the heavy car (``cars`` of them, 1 or 2, ``coupled`` or
+    lone cars in a batch) on paper-D13.9 or on a small grid of a paraboloid,
+    sampled at 2 Hz (the observer compiles too); a membrane batch in
+    ``lanes`` or run by run (:func:`rubbersheet.engine.builtin.batch_for`)."""
+    from ..engine import builtin
     from ..engine.fields import MembraneField, grid_field
     from ..engine.simulate import initial_state, simulate
 
+    if lanes is not None:
+        with builtin.lanes_chosen(lanes):
+            return _vehicle_run(integrator, grid, cars, coupled)
     sheet, car = _sheet_and_car()
     if grid:
         axis = np.linspace(-1.0, 1.0, 21)
@@ -75,8 +82,8 @@ def _vehicle_run(integrator: str, grid: bool, batch: bool):
         field = grid_field(axis, axis, 0.05 * (gx ** 2 + gy ** 2))
     else:
         field = MembraneField(sheet)
-    starts = [initial_state(0.6, 0.0, math.pi / 2), initial_state(0.5, 1.0, 2.0)][:2 if batch else 1]
-    return simulate(field, [car] * len(starts), starts, 0.5, sample_rate=2.0, coupled=not batch,
+    starts = [initial_state(0.6, 0.0, math.pi / 2), initial_state(0.5, 1.0, 2.0)][:cars]
+    return simulate(field, [car] * len(starts), starts, 0.5, sample_rate=2.0, coupled=coupled,
                     integrator=integrator)
 
 
@@ -116,19 +123,25 @@ def _cached(*names):
 
 
 TARGETS = (
-    Target("dop853_membrane", _builtin("dop853_membrane", "observe_samples"),
-           lambda: _vehicle_run("dop853", False, False)),
+    Target("dop853_membrane_lone", _builtin("dop853_membrane_lone", "observe_samples"),
+           lambda: _vehicle_run("dop853")),
+    Target("dop853_membrane", _builtin("dop853_membrane"), lambda: _vehicle_run("dop853", cars=2)),
+    Target("dop853_membrane_runs", _builtin("dop853_membrane_runs"),
+           lambda: _vehicle_run("dop853", cars=2, coupled=False, lanes=False), calls="dop853_membrane_lone"),
     Target("dop853_membrane_batch", _builtin("dop853_membrane_batch"),
-           lambda: _vehicle_run("dop853", False, True), calls="dop853_membrane"),
-    Target("dopri_membrane", _builtin("dopri_membrane"), lambda: _vehicle_run("dopri5", False, False)),
-    Target("dopri_membrane_batch", _builtin("dopri_membrane_batch"), lambda: _vehicle_run("dopri5", False, True),
-           calls="dopri_membrane"),
-    Target("dop853_grid", _builtin("dop853_grid"), lambda: _vehicle_run("dop853", True, False)),
-    Target("dop853_grid_batch", _builtin("dop853_grid_batch"), lambda: _vehicle_run("dop853", True, True),
-           calls="dop853_grid"),
-    Target("dopri_grid", _builtin("dopri_grid"), lambda: _vehicle_run("dopri5", True, False)),
-    Target("dopri_grid_batch", _builtin("dopri_grid_batch"), lambda: _vehicle_run("dopri5", True, True),
-           calls="dopri_grid"),
+           lambda: _vehicle_run("dop853", cars=2, coupled=False, lanes=True), calls="dop853_membrane_lone"),
+    Target("dopri_membrane_lone", _builtin("dopri_membrane_lone"), lambda: _vehicle_run("dopri5")),
+    Target("dopri_membrane", _builtin("dopri_membrane"), lambda: _vehicle_run("dopri5", cars=2)),
+    Target("dopri_membrane_runs", _builtin("dopri_membrane_runs"),
+           lambda: _vehicle_run("dopri5", cars=2, coupled=False, lanes=False), calls="dopri_membrane_lone"),
+    Target("dopri_membrane_batch", _builtin("dopri_membrane_batch"),
+           lambda: _vehicle_run("dopri5", cars=2, coupled=False, lanes=True), calls="dopri_membrane_lone"),
+    Target("dop853_grid", _builtin("dop853_grid"), lambda: _vehicle_run("dop853", grid=True)),
+    Target("dop853_grid_batch", _builtin("dop853_grid_batch"),
+           lambda: _vehicle_run("dop853", grid=True, cars=2, coupled=False), calls="dop853_grid"),
+    Target("dopri_grid", _builtin("dopri_grid"), lambda: _vehicle_run("dopri5", grid=True)),
+    Target("dopri_grid_batch", _builtin("dopri_grid_batch"),
+           lambda: _vehicle_run("dopri5", grid=True, cars=2, coupled=False), calls="dopri_grid"),
     Target("schwarzschild_geodesic", _cached("schwarzschild_integrate", "schwarzschild_monitor"),
            _schwarzschild_geodesic),
     Target("vehicle_geodesic", _cached("axisymmetric_integrate", "axisymmetric_monitor"), _vehicle_geodesic),

@@ -17,13 +17,15 @@ direct calls of the right-hand side, compiled once (not inlined: a copy in
 every stage doubled the compile time), and numba caches
 them (``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
 The grid's batch entry points are each an
-:class:`rubbersheet.engine.threads.Batch`: its compiled share (``*_share``,
-``nogil=True``) over shares of the runs on threads; a share calls the
-one-run entry point for each run (:func:`rubbersheet.engine.dopri.runs_loop`),
-so it compiles none of the integrator again. On the membrane both
-integrators run in lanes, in a ``prange`` (:mod:`.lanes`, through three
-closures per method made here for the membrane's right-hand sides: numba
-caches a closure over compiled functions, keyed by them).
+:class:`rubbersheet.engine.threads.Batch` (:func:`one_by_one`): its compiled
+share (``*_share``, ``nogil=True``) over shares of the runs on threads; a
+share calls the one-run entry point for each run
+(:func:`rubbersheet.engine.dopri.runs_loop`), so it compiles none of the
+integrator again. On the membrane both integrators run in lanes, in a
+``prange`` (:mod:`.lanes`, through three closures per method made here for
+the membrane's right-hand sides: numba caches a closure over compiled
+functions, keyed by them), once the lanes are compiled; until then the runs
+go one by one, as on the grid (``*_membrane_runs``, :func:`batch_for`).
 
 ``shared = (field data, bounds, groups, n_groups, speed kind)``: the layout of
 engine.simulate with the kind appended. A new field kind is a type of field
@@ -47,8 +49,8 @@ from numba.extending import overload
 from ..physics import greens, jitcache
 from ..physics.speed import BUILT_IN, READS_TILT, builtin_speed, constant_speed
 from . import dop853, dopri, lanes, threads
-from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, rates_at_speed,
-                       sensed_tilt, system_events)
+from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, lone_system_events,
+                       rates_at_speed, sensed_tilt, system_events)
 from .fields import grid_height, grid_slope, lone_membrane_slope, membrane_height, membrane_slope
 from .layout import BIAS, MASS, MOTOR, NP, RADIUS, TURNING
 from .sincos import REDUCTION_LIMIT, reduced_sincos
@@ -100,15 +102,21 @@ def coupled_membrane_rhs(t, y, shared, run, dydt):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
+def lone_membrane_rhs(t, y, shared, run, dydt):
+    """:func:`rates` on the membrane for a lone vehicle, with the small
+    kernel :func:`lone_membrane_slope` (the same values as the pair sum).
+    Compiled once and called by the entry points (inlined into every stage it
+    made their first compilation about twice as long, docs/performance.md);
+    it allocates nothing, hence ``_nrt=False`` as
+    :func:`coupled_membrane_rhs`."""
+    rates(lone_membrane_slope, t, y, shared, run, dydt)
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def membrane_rhs(t, y, shared, run, dydt):
-    """:func:`rates` on the membrane, for a lone vehicle with the small kernel
-    :func:`lone_membrane_slope` (the same values as the pair sum); coupled
-    vehicles call :func:`coupled_membrane_rhs`. Compiled once and called by
-    the entry points (inlined into every stage it made their first
-    compilation about twice as long, docs/performance.md); it allocates
-    nothing, hence ``_nrt=False`` as there."""
+    """:func:`lone_membrane_rhs` for one vehicle, :func:`coupled_membrane_rhs` for more."""
     if y.shape[0] == 3:
-        rates(lone_membrane_slope, t, y, shared, run, dydt)
+        lone_membrane_rhs(t, y, shared, run, dydt)
     else:
         coupled_membrane_rhs(t, y, shared, run, dydt)
 
@@ -213,6 +221,24 @@ def dop853_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, termin
 
 
 @nb.njit(cache=True, error_model="numpy")
+def dopri_membrane_lone(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                        first_step):
+    """:func:`dopri_membrane` of one vehicle: its right-hand side and events
+    alone (:func:`lone_membrane_rhs`, ``lone_system_events``), so it compiles
+    none of the pair sums and contact search (some 8 s)."""
+    return dopri.integrate_inlined(lone_membrane_rhs, lone_system_events, y0, t0, t_end, shared, run,
+                                   sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def dop853_membrane_lone(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                         first_step):
+    """:func:`dop853_membrane` of one vehicle (as :func:`dopri_membrane_lone`)."""
+    return dop853.integrate_inlined(lone_membrane_rhs, lone_system_events, y0, t0, t_end, shared, run,
+                                    sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def dop853_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                 first_step):
     """:func:`rubbersheet.engine.dop853.integrate` of :func:`grid_rhs` and the system's events."""
@@ -231,24 +257,17 @@ def dopri_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
                                 terminal, max_steps, event_tol, first_step)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def dopri_grid_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
-                     first_step):
-    """:func:`rubbersheet.engine.dopri.integrate_batch` of :func:`grid_rhs`:
-    :func:`dopri_grid` for each run of a share (engine.threads)."""
-    return dopri.runs_loop(dopri_grid, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
-                           max_steps, event_tol, first_step)
-
-
 # the lanes' closures for the membrane's right-hand sides (engine.lanes), per method
-_START_LANE_853 = lanes.make_start_lane(membrane_rhs, system_events, 8.0)
+_START_LANE_853 = lanes.make_start_lane(lone_membrane_rhs, lone_system_events, 8.0)
 _LANE_STEPS_853 = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events, lanes.trial_step_dop853,
                                         dop853.after_trial, dop853.N_STAGES, dop853.N_STAGES - 1)
-_ACCEPT_LANES_853 = lanes.make_accept_handed_over(membrane_rhs, system_events, dop853._accept_step, dop853.N_STAGES)
-_START_LANE_5 = lanes.make_start_lane(membrane_rhs, system_events, 5.0)
+_ACCEPT_LANES_853 = lanes.make_accept_handed_over(lone_membrane_rhs, lone_system_events, dop853._accept_step,
+                                                  dop853.N_STAGES)
+_START_LANE_5 = lanes.make_start_lane(lone_membrane_rhs, lone_system_events, 5.0)
 _LANE_STEPS_5 = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events, lanes.trial_step_dopri5,
                                       dopri._after_trial, dopri.FSAL, dopri.FSAL)
-_ACCEPT_LANES_5 = lanes.make_accept_handed_over(membrane_rhs, system_events, dopri._accept_step, dopri.FSAL)
+_ACCEPT_LANES_5 = lanes.make_accept_handed_over(lone_membrane_rhs, lone_system_events, dopri._accept_step,
+                                                dopri.FSAL)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -282,21 +301,90 @@ def dop853_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol
                                 terminal, max_steps, event_tol, first_step)
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
-def dop853_grid_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
-                      first_step):
-    """:func:`rubbersheet.engine.dop853.integrate_batch` of :func:`grid_rhs`:
-    :func:`dop853_grid` for each run of a share (engine.threads)."""
-    return dopri.runs_loop(dop853_grid, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
-                           max_steps, event_tol, first_step)
+def one_by_one(one_run, name: str) -> threads.Batch:
+    """The batch entry point ``name`` (engine.threads) that integrates each run
+    of a share with the one-run entry point ``one_run``
+    (:func:`rubbersheet.engine.dopri.runs_loop`): it compiles none of the
+    integrator again (numba caches the share, a closure over ``one_run``)."""
+
+    def share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+              first_step):
+        return dopri.runs_loop(one_run, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                               max_steps, event_tol, first_step)
+
+    # its own name: numba's messages and its cache file (set before numba reads them)
+    share.__name__ = share.__qualname__ = f"{one_run.__name__}_share"
+    share.__doc__ = f":func:`{one_run.__name__}` for each run of a share of ``{name}`` (engine.threads)."
+    return threads.Batch(nb.njit(cache=True, error_model="numpy", nogil=True)(share), name)
 
 
-# The grid's batch entry points: their shares over threads (engine.threads).
-# The membrane's keep numba's prange: their lanes ran 5-11 % faster there
-# (called from its parallel wrapper) than from a share, worth the wrapper's
-# 6-7 s of compiling once per machine (docs/performance.md).
-dop853_grid_batch = threads.Batch(dop853_grid_share, "dop853_grid_batch")
-dopri_grid_batch = threads.Batch(dopri_grid_share, "dopri_grid_batch")
+# The grid's batch entry points, and the membrane's without lanes: their
+# shares over threads (engine.threads). The membrane's lanes keep numba's
+# prange: they ran 5-11 % faster called from its parallel wrapper than from a
+# share, worth the wrapper's 6-7 s of compiling once per machine
+# (docs/performance.md).
+dop853_grid_batch = one_by_one(dop853_grid, "dop853_grid_batch")
+dopri_grid_batch = one_by_one(dopri_grid, "dopri_grid_batch")
+dop853_membrane_runs = one_by_one(dop853_membrane_lone, "dop853_membrane_runs")
+dopri_membrane_runs = one_by_one(dopri_membrane_lone, "dopri_membrane_runs")
+
+LANES_FROM_RUNS = 100_000
+"""Runs of a batch (or a sweep) from which its lanes are compiled if they
+are not yet: one by one such a batch takes 15 s or more (0.15-0.34 ms a run
+of 120 s), which the lanes cut by a factor of 1.7-3.7 in this batch and every
+later one, for 70-125 s of compiling once; below, :func:`batch_for` runs
+them one by one (docs/performance.md, "Lanes once compiled")."""
+
+ONE_BY_ONE = {dop853_membrane_batch: dop853_membrane_runs, dopri_membrane_batch: dopri_membrane_runs}
+"""The membrane's batches in lanes, and the same batches run by run."""
+
+_LANES_CHOSEN = [None]
+
+
+@contextlib.contextmanager
+def lanes_chosen(lanes):
+    """Within: :func:`batch_for` chooses the lanes (``lanes=True``) or the
+    runs one by one (False), whatever is compiled (``rubbersheet compile``,
+    a large sweep, tests); None: as outside."""
+    _LANES_CHOSEN.append(_LANES_CHOSEN[-1] if lanes is None else bool(lanes))
+    try:
+        yield
+    finally:
+        _LANES_CHOSEN.pop()
+
+
+def batch_for(batch, n_runs: int):
+    """The entry point that integrates a batch of ``n_runs`` lone vehicles
+    for ``batch`` (of :data:`ENTRY_POINTS`), with the same results bit for bit.
+
+    The membrane's lanes run 1.7 to 3.7 times faster a run than the runs one
+    by one, but take 70 to 125 s to compile; the one-run entry point the
+    runs would otherwise use is compiled already (the first ``demo``), or
+    takes a third of that.
+    So the lanes are used once they are compiled (in this process, or in
+    numba's cache: ``rubbersheet compile`` compiles them), or for a batch of
+    at least :data:`LANES_FROM_RUNS` runs, whose time they repay.
+    """
+    runs = ONE_BY_ONE.get(batch)
+    if runs is None:
+        return batch
+    if _LANES_CHOSEN[-1] is not None:
+        return batch if _LANES_CHOSEN[-1] else runs
+    if n_runs >= LANES_FROM_RUNS or batch.signatures:
+        return batch
+    index = jitcache.cache_index(batch)
+    return batch if index is not None and index.exists() else runs
+
+
+LONE = {dop853_membrane: dop853_membrane_lone, dopri_membrane: dopri_membrane_lone}
+"""The membrane's one-run entry points, and the same for one vehicle alone."""
+
+
+def system_for(system, n_vehicles: int):
+    """The one-run entry point for a system of ``n_vehicles`` (``system`` of
+    :data:`ENTRY_POINTS`): one vehicle on the membrane takes its lone entry
+    point (the same results bit for bit, compiled without the pairs' code)."""
+    return LONE.get(system, system) if n_vehicles == 1 else system
 
 
 def compiled(entry_point):

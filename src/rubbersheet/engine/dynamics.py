@@ -228,17 +228,29 @@ def system_events(t, y, shared, run, out):
     between vehicles not in one rigid group (``shared[2]``), found on a grid
     (:func:`rubbersheet.engine.contact.min_gap`).
     """
-    bounds = shared[1]
-    frame, cap = bounds[BOUND_FRAME], bounds[BOUND_CAP]
-    apsides = bounds[BOUND_APSIDES] > 0.0
     n = y.shape[0] // 3
     for i in range(n):
-        e = EVENTS_PER_VEHICLE * i
-        sin_psi, cos_psi = sincos(y[3 * i + 2]) if apsides else (0.0, 1.0)
-        out[e + CAP], out[e + FRAME], out[e + APSIS] = vehicle_events(
-            y[3 * i], y[3 * i + 1], sin_psi, cos_psi, run[NP * i + RADIUS], frame, cap, apsides)
+        _events_of_vehicle(i, y, shared[1], run, out)
     if out.shape[0] > EVENTS_PER_VEHICLE * n:
         out[EVENTS_PER_VEHICLE * n] = min_gap(y, run, shared[2])
+
+
+@nb.njit(cache=True, inline="always")
+def lone_system_events(t, y, shared, run, out):
+    """:func:`system_events` of one vehicle (no contact event: the lone
+    vehicle's entry points, which so compile none of the pair search)."""
+    _events_of_vehicle(0, y, shared[1], run, out)
+
+
+@nb.njit(inline="always")
+def _events_of_vehicle(i, y, bounds, run, out):
+    """Vehicle i's (CAP, FRAME, APSIS) event values into ``out`` (:func:`system_events`)."""
+    frame, cap = bounds[BOUND_FRAME], bounds[BOUND_CAP]
+    apsides = bounds[BOUND_APSIDES] > 0.0
+    e = EVENTS_PER_VEHICLE * i
+    sin_psi, cos_psi = sincos(y[3 * i + 2]) if apsides else (0.0, 1.0)
+    out[e + CAP], out[e + FRAME], out[e + APSIS] = vehicle_events(
+        y[3 * i], y[3 * i + 1], sin_psi, cos_psi, run[NP * i + RADIUS], frame, cap, apsides)
 
 
 @nb.njit(inline="always")

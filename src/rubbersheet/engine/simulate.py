@@ -71,17 +71,22 @@ def choose_integrator(integrator: str, rtol: float) -> str:
     return integrator
 
 
-def engine_for(field, speed_kernel, method: str, cohere: bool, integrator: str):
+def engine_for(field, speed_kernel, method: str, cohere: bool, integrator: str, n_vehicles: int = 2,
+               n_runs: int = 1):
     """``(system, batch, observe)`` for a system: ``system(y0, t0, t_end, shared,
     run, sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)``
     integrates one system (the result tuple of engine.dopri.integrate),
     ``batch`` the same for rows of y0s and runs (integrate_batch), ``observe``
     as engine.dynamics.make_observer. The built-in fields and speed laws use
     the cached entry points of :mod:`rubbersheet.engine.builtin` (``shared``
-    then ends with the speed law's kind); others compile in this process."""
+    then ends with the speed law's kind; the system's chosen for
+    ``n_vehicles``, :func:`rubbersheet.engine.builtin.system_for`, the
+    batch's for ``n_runs`` runs, :func:`rubbersheet.engine.builtin.batch_for`);
+    others compile in this process."""
     kind = builtin_kind(speed_kernel)
     if method == "per-vehicle" and not cohere and builtin.covers(field, kind):
         system, batch = builtin.ENTRY_POINTS[integrator, field.slope]
+        system, batch = builtin.system_for(system, n_vehicles), builtin.batch_for(batch, n_runs)
         return ((lambda *args: builtin.call(system, *args)), (lambda *args: builtin.call(batch, *args)),
                 (lambda *args: builtin.call(builtin.observe_samples, *args)))
     if method == "per-vehicle" and not cohere:
@@ -337,7 +342,8 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
     if coupled and n > 1:
         contact_mod.check_no_overlap(initial[:, :2], table[:, RADIUS])
     cohere = contact == "cohere" and coupled and n > 1
-    system, batch, observe = engine_for(field, kernel, method, cohere, integrator)
+    system, batch, observe = engine_for(field, kernel, method, cohere, integrator, n if coupled else 1,
+                                        1 if coupled else n)
     track_apsides = n <= swarm.APSIDES_MAX or not coupled
     bounds = np.array([field.bounds[0], field.bounds[1], 1.0 if track_apsides else 0.0])
     groups = np.full(n if coupled else 1, -1, np.int64)

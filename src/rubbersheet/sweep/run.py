@@ -253,10 +253,13 @@ def _dynamic_schedule(runs_per_grab: int = 8):
         numba.set_parallel_chunksize(previous)
 
 
-def _dask_chunk(sweep: Sweep, start: int, stop: int) -> ChunkResult:
+def _dask_chunk(sweep: Sweep, start: int, stop: int, lanes=None) -> ChunkResult:
     """A chunk on a Dask worker: one engine call at a time per process, with
-    as many numba threads as the worker has threads."""
+    as many numba threads as the worker has threads; ``lanes`` as
+    :func:`rubbersheet.engine.builtin.lanes_chosen`."""
     import numba
+
+    from ..engine import builtin
 
     try:
         from distributed import get_worker
@@ -268,7 +271,8 @@ def _dask_chunk(sweep: Sweep, start: int, stop: int) -> ChunkResult:
         previous = numba.get_num_threads()
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
         try:
-            return compute_chunk(sweep, start, stop)
+            with builtin.lanes_chosen(lanes):
+                return compute_chunk(sweep, start, stop)
         finally:
             numba.set_num_threads(previous)
 
@@ -336,16 +340,29 @@ def _workers(client) -> int:
     return max(1, sum(client.nthreads().values()))
 
 
-def _local_results(sweep, chunks):
-    for start, stop in chunks:
-        yield compute_chunk(sweep, start, stop)
+def _lanes_for(n_points: int):
+    """True for a sweep of at least ``engine.builtin.LANES_FROM_RUNS`` points
+    to compute: its batches of lone cars then run in lanes, compiled first if
+    need be, in every chunk (a chunk alone is too small to choose them); else
+    None, each batch's own choice (:func:`rubbersheet.engine.builtin.batch_for`)."""
+    from ..engine.builtin import LANES_FROM_RUNS
+
+    return True if n_points >= LANES_FROM_RUNS else None
 
 
-def _dask_results(client, sweep, chunks):
+def _local_results(sweep, chunks, lanes):
+    from ..engine import builtin
+
+    with builtin.lanes_chosen(lanes):
+        for start, stop in chunks:
+            yield compute_chunk(sweep, start, stop)
+
+
+def _dask_results(client, sweep, chunks, lanes):
     from distributed import as_completed
 
     shared = client.scatter(sweep, broadcast=True)
-    futures = [client.submit(_dask_chunk, shared, start, stop, pure=False,
+    futures = [client.submit(_dask_chunk, shared, start, stop, lanes, pure=False,
                              key=f"rubbersheet-sweep-{sweep.digest[:12]}-{start}-{stop}")
                for start, stop in chunks]
     try:
@@ -540,8 +557,10 @@ def run_sweep(sweep: Sweep, output, *, scheduler=None, resume: bool = False, yes
             chunks = chunk_ranges(sweep.size, size, [(r[0], r[1]) for r in records])
             bar = _Progress(progress, sweep.size, n_resumed, Path(sweep.source).name)
             began = time.perf_counter()
+            lanes = _lanes_for(sweep.size - n_resumed)
             try:
-                results = _local_results(sweep, chunks) if client is None else _dask_results(client, sweep, chunks)
+                results = (_local_results(sweep, chunks, lanes) if client is None
+                           else _dask_results(client, sweep, chunks, lanes))
                 for chunk in results:
                     journal.append(chunk.start, chunk.stop, chunk.arrays, chunk.invalid)
                     collected.take(chunk.start, chunk.stop, chunk.arrays, chunk.invalid)
