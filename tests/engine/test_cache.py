@@ -19,7 +19,7 @@ from rubbersheet.physics import jitcache, speed
 from rubbersheet.physics.vehicle import Vehicle
 
 # A tiny simulate in a fresh process; prints numba's cache statistics of the
-# entry points it used (one system at rtol 1e-6: DOPRI5; a batch at 1e-9: DOP853 in lanes;
+# entry points it used (one system at rtol 1e-6: DOPRI5; a batch at 1e-9: DOP853 run by run;
 # a Schwarzschild geodesic).
 SCRIPT = """
 import json
@@ -31,7 +31,7 @@ from rubbersheet.physics import jitcache
 from rubbersheet.physics.vehicle import Vehicle
 field, car = MembraneField(Membrane.preset("paper-flat")), Vehicle.preset("paper-heavy")
 simulate(field, [car], [(0.6, 0.0, 1.5)], 0.5, rtol=1e-6, atol=1e-9)
-with builtin.lanes_chosen(True):
+with builtin.lanes_chosen(False):
     simulate(field, [car] * 2, [(0.6, 0.0, 1.5), (0.5, 0.0, 1.4)], 0.5, rtol=1e-9, coupled=False)
 import numpy as np
 from rubbersheet.spacetime import cached, geodesic, schwarzschild, timelike_velocity
@@ -39,7 +39,7 @@ m, x0 = schwarzschild(1.0), np.array([0.0, 20.0, np.pi / 2, 0.0])
 geodesic(m, x0, timelike_velocity(m, x0, np.array([0.0, 0.0, 0.045])), (0.0, 50.0))
 print(json.dumps({f.__name__: [sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()),
                                str(jitcache.cache_index(f))]
-                  for f in (builtin.dopri_membrane_lone, builtin.dop853_membrane_batch, builtin.observe_samples,
+                  for f in (builtin.dopri_membrane_lone, builtin.dop853_membrane_runs.share, builtin.observe_samples,
                             cached.schwarzschild_integrate, cached.schwarzschild_monitor)}))
 """
 
@@ -170,9 +170,9 @@ def _tiny_batch_stats():
     from rubbersheet import Membrane
 
     field, car = MembraneField(Membrane.preset("paper-flat")), Vehicle.preset("paper-heavy")
-    with builtin.lanes_chosen(True):
+    with builtin.lanes_chosen(False):
         simulate(field, [car] * 2, [(0.6, 0.0, 1.5), (0.5, 0.0, 1.4)], 0.5, rtol=1e-9, coupled=False)
-    f = builtin.dop853_membrane_batch
+    f = builtin.dop853_membrane_runs.share
     return sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values())
 
 

@@ -4,10 +4,10 @@ membrane's batches run by run, ``ONE_BY_ONE``) runs here.
 The batches give each run what the one-run entry point gives it alone, bit
 for bit (states, observations, outcome, end, apsides), on the membrane (in
 lanes and run by run) and on a grid, with both integrators; the one-run
-DOPRI5 and DOP853 agree on a grid to their tolerance. The membrane's DOP853
-entry points are also in the default run (here, test_dynamics.py,
-test_lanes.py); the rest compile only here, so these are in the slow set
-(``pytest -m slow``).
+DOPRI5 and DOP853 agree on a grid to their tolerance. The membrane's
+one-run entry points and DOP853's batch run by run are also in the default
+run (here, test_dynamics.py); the rest (and the lanes, test_lanes.py)
+compile only in the slow set (``pytest -m slow``).
 """
 
 import contextlib

@@ -1,8 +1,9 @@
 """The lock-step batch (engine.lanes, the membrane's batch entry points)
 against the one-run integrator (builtin.dop853_membrane_lone, dopri_membrane_lone):
 identical results, bit for bit, for every field of the result, in every way
-a run can go. DOPRI5's lanes are in the slow set (their entry point
-compiles in about 100 s)."""
+a run can go. In the slow set: the lanes compile in 1-2 minutes, and a
+batch uses them only once they are compiled (engine.builtin.batch_for), so
+the default set runs the batches one by one (tests/engine/test_entry_points.py)."""
 
 import dataclasses
 
@@ -21,7 +22,8 @@ from rubbersheet.physics.vehicle import Vehicle
 HEAVY, LIGHT = Vehicle.preset("paper-heavy"), Vehicle.preset("paper-light")
 ENTRY_POINTS = {"dop853": (builtin.dop853_membrane_batch, builtin.dop853_membrane_lone),
                 "dopri5": (builtin.dopri_membrane_batch, builtin.dopri_membrane_lone)}
-BOTH = pytest.mark.parametrize("integrator", ["dop853", pytest.param("dopri5", marks=pytest.mark.slow)])
+pytestmark = pytest.mark.slow
+BOTH = pytest.mark.parametrize("integrator", ["dop853", "dopri5"])
 
 
 def _inputs(sheet, n, law, seed=0, apsides=True, stop_on=STOP_REASONS, vehicle=HEAVY):

@@ -17,15 +17,17 @@ direct calls of the right-hand side, compiled once (not inlined: a copy in
 every stage doubled the compile time), and numba caches
 them (``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
 The grid's batch entry points are each an
-:class:`rubbersheet.engine.threads.Batch` (:func:`one_by_one`): its compiled
-share (``*_share``, ``nogil=True``) over shares of the runs on threads; a
+:class:`rubbersheet.engine.threads.Batch`: its compiled share
+(``*_share``, ``nogil=True``) over shares of the runs on threads; a
 share calls the one-run entry point for each run
 (:func:`rubbersheet.engine.dopri.runs_loop`), so it compiles none of the
 integrator again. On the membrane both integrators run in lanes, in a
 ``prange`` (:mod:`.lanes`, through three closures per method made here for
-the membrane's right-hand sides: numba caches a closure over compiled
-functions, keyed by them), once the lanes are compiled; until then the runs
-go one by one, as on the grid (``*_membrane_runs``, :func:`batch_for`).
+the membrane's right-hand sides; their code is cached inside the batch entry
+point, which is a module-level function: a closure's own cache entry, keyed
+by its closure variables, would not be found by another process), once the
+lanes are compiled; until then the runs go one by one, as on the grid
+(``*_membrane_runs``, :func:`batch_for`).
 
 ``shared = (field data, bounds, groups, n_groups, speed kind)``: the layout of
 engine.simulate with the kind appended. A new field kind is a type of field
@@ -301,32 +303,51 @@ def dop853_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol
                                 terminal, max_steps, event_tol, first_step)
 
 
-def one_by_one(one_run, name: str) -> threads.Batch:
-    """The batch entry point ``name`` (engine.threads) that integrates each run
-    of a share with the one-run entry point ``one_run``
-    (:func:`rubbersheet.engine.dopri.runs_loop`): it compiles none of the
-    integrator again (numba caches the share, a closure over ``one_run``)."""
-
-    def share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
-              first_step):
-        return dopri.runs_loop(one_run, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
-                               max_steps, event_tol, first_step)
-
-    # its own name: numba's messages and its cache file (set before numba reads them)
-    share.__name__ = share.__qualname__ = f"{one_run.__name__}_share"
-    share.__doc__ = f":func:`{one_run.__name__}` for each run of a share of ``{name}`` (engine.threads)."
-    return threads.Batch(nb.njit(cache=True, error_model="numpy", nogil=True)(share), name)
+# The batches that integrate each run of a share with a one-run entry point
+# (dopri.runs_loop; engine.threads runs the shares): the grid's, and the
+# membrane's until its lanes are compiled. Each is a module-level function:
+# numba keys a closure's cache entry by its closure variables, and a
+# dispatcher among them pickles differently in every process, so a closure
+# entry point would compile in every process.
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def dop853_membrane_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                          first_step):
+    """:func:`dop853_membrane_lone` for each run of a share."""
+    return dopri.runs_loop(dop853_membrane_lone, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                           max_steps, event_tol, first_step)
 
 
-# The grid's batch entry points, and the membrane's without lanes: their
-# shares over threads (engine.threads). The membrane's lanes keep numba's
-# prange: they ran 5-11 % faster called from its parallel wrapper than from a
-# share, worth the wrapper's 6-7 s of compiling once per machine
-# (docs/performance.md).
-dop853_grid_batch = one_by_one(dop853_grid, "dop853_grid_batch")
-dopri_grid_batch = one_by_one(dopri_grid, "dopri_grid_batch")
-dop853_membrane_runs = one_by_one(dop853_membrane_lone, "dop853_membrane_runs")
-dopri_membrane_runs = one_by_one(dopri_membrane_lone, "dopri_membrane_runs")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def dopri_membrane_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                         first_step):
+    """:func:`dopri_membrane_lone` for each run of a share."""
+    return dopri.runs_loop(dopri_membrane_lone, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                           max_steps, event_tol, first_step)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def dop853_grid_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                      first_step):
+    """:func:`dop853_grid` for each run of a share."""
+    return dopri.runs_loop(dop853_grid, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                           max_steps, event_tol, first_step)
+
+
+@nb.njit(cache=True, error_model="numpy", nogil=True)
+def dopri_grid_share(y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal, max_steps, event_tol,
+                     first_step):
+    """:func:`dopri_grid` for each run of a share."""
+    return dopri.runs_loop(dopri_grid, y0s, t0, t_end, shared, runs, sample_times, rtol, atol, terminal,
+                           max_steps, event_tol, first_step)
+
+
+# The membrane's lanes keep numba's prange: they ran 5-11 % faster called from
+# its parallel wrapper than from a share, worth the wrapper's 6-7 s of
+# compiling once per machine (docs/performance.md).
+dop853_grid_batch = threads.Batch(dop853_grid_share, "dop853_grid_batch")
+dopri_grid_batch = threads.Batch(dopri_grid_share, "dopri_grid_batch")
+dop853_membrane_runs = threads.Batch(dop853_membrane_share, "dop853_membrane_runs")
+dopri_membrane_runs = threads.Batch(dopri_membrane_share, "dopri_membrane_runs")
 
 LANES_FROM_RUNS = 100_000
 """Runs of a batch (or a sweep) from which its lanes are compiled if they
