@@ -14,6 +14,10 @@ The same 1000 independent 120 s runs as ``bench_engine.py`` (the heavy car on
    paper-D13.9, ``benchmarks/bench_sweep.py``'s grid) against the engine's
    batch of the same 1000 starts.
 
+The membrane's lanes are compiled first if they are not in numba's cache
+(a batch uses them only once they are compiled, ``engine.builtin.batch_for``),
+so every front door here runs its batches in lanes, the commands included.
+
 The commands are also timed with 10 runs (100 sweep points), so that the
 start-up (the same for any number of runs) and the cost of each further run
 are told apart.
@@ -39,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 import rubbersheet as rs
+from rubbersheet.engine import builtin
 from rubbersheet.engine.fields import MembraneField
 from rubbersheet.engine.simulate import initial_state, simulate
 from rubbersheet.physics.membrane import Membrane
@@ -116,7 +121,8 @@ def sweep_figures(folder, repeat):
 def main(n_runs=1000, n_scipy=10, repeat=3):
     y0s = starts(n_runs)
     field = MembraneField(SHEET)
-    engine_per_run(field, y0s[:2], 1.0)  # load (or compile) the cached entry points
+    with builtin.lanes_chosen(True):  # load (or compile) the cached entry points, the lanes included
+        engine_per_run(field, y0s[:2], 1.0)
     engine = min(engine_per_run(field, y0s) for _ in range(repeat))
     began = time.perf_counter()
     for y0 in y0s[:n_scipy]:

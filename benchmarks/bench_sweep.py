@@ -12,6 +12,9 @@
 
 Every sweep goes through :func:`rubbersheet.sweep.run_sweep` (journal,
 fsync per chunk, NetCDF file), so the figures include the sweep machinery.
+The first sweep compiles the membrane's lanes if they are not in numba's
+cache, so that every sweep after it, the Dask workers' included, runs in
+lanes (``engine.builtin.batch_for``).
 The last line printed is a JSON object with the figures.
 """
 
@@ -26,6 +29,7 @@ from pathlib import Path
 
 import numba
 
+from rubbersheet.engine import builtin
 from rubbersheet.sweep import parse_sweep, run_sweep
 from rubbersheet.sweep.presets import single_car_base, sweep_text
 
@@ -68,7 +72,8 @@ def main():
     figures = dict(n_runs=n, sub_runs=m, cpus=os.cpu_count())
     with tempfile.TemporaryDirectory() as folder:
         began = time.perf_counter()
-        run_sweep(sweep_of(100, lo=0.3), Path(folder) / "warm.nc")
+        with builtin.lanes_chosen(True):
+            run_sweep(sweep_of(100, lo=0.3), Path(folder) / "warm.nc")
         figures["compile_s"] = time.perf_counter() - began
         print(f"compilation (first 100 runs in this process): {figures['compile_s']:.1f} s", flush=True)
 
