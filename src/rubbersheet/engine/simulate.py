@@ -71,8 +71,7 @@ def choose_integrator(integrator: str, rtol: float) -> str:
     return integrator
 
 
-def engine_for(field, speed_kernel, method: str, cohere: bool, integrator: str, n_vehicles: int = 2,
-               n_runs: int = 1):
+def engine_for(field, speed_kernel, method: str, cohere: bool, integrator: str, n_vehicles: int, n_runs: int):
     """``(system, batch, observe)`` for a system: ``system(y0, t0, t_end, shared,
     run, sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)``
     integrates one system (the result tuple of engine.dopri.integrate),
