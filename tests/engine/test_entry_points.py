@@ -141,6 +141,22 @@ def test_the_lanes_are_chosen_once_compiled_or_for_a_large_batch(monkeypatch, tm
     assert builtin.batch_for(grid_batch, 2) is grid_batch  # no lanes on a grid
 
 
+def test_a_large_batch_one_by_one_says_once_how_to_get_the_lanes(monkeypatch, tmp_path, capsys):
+    class Lanes:
+        signatures = []
+
+    lanes, runs = Lanes(), object()
+    monkeypatch.setitem(builtin.ONE_BY_ONE, lanes, runs)
+    monkeypatch.setattr(builtin.jitcache, "cache_index", lambda dispatcher: tmp_path / "lanes.nbi")
+    monkeypatch.setattr(builtin, "_HINTED", [])
+    assert builtin.batch_for(lanes, builtin.LANES_HINT_FROM - 1) is runs
+    assert capsys.readouterr().err == ""
+    for _ in range(2):
+        assert builtin.batch_for(lanes, 20_000) is runs
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "20,000 runs one by one; `rubbersheet compile` builds the lanes" in err
+
+
 @pytest.mark.slow
 def test_dopri5_on_a_grid_agrees_with_dop853(grid, heavy, called):
     """The one-run DOPRI5 on a grid against DOP853 on it, both at rtol 1e-11:

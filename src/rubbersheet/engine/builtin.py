@@ -381,20 +381,46 @@ def batch_for(batch, n_runs: int):
     The membrane's lanes run 1.7 to 3.7 times faster a run than the runs one
     by one, but take 70 to 125 s to compile; the one-run entry point the
     runs would otherwise use is compiled already (the first ``demo``), or
-    takes a third of that.
-    So the lanes are used once they are compiled (in this process, or in
-    numba's cache: ``rubbersheet compile`` compiles them), or for a batch of
-    at least :data:`LANES_FROM_RUNS` runs, whose time they repay.
+    takes a third of that. So the lanes are used once they are compiled (in
+    this process, or in numba's cache: ``rubbersheet compile`` compiles
+    them), or for a batch of at least :data:`LANES_FROM_RUNS` runs, whose
+    time they repay; a smaller batch of :data:`LANES_HINT_FROM` runs or more
+    says how to get them (:func:`hint_lanes`).
     """
     runs = ONE_BY_ONE.get(batch)
     if runs is None:
         return batch
     if _LANES_CHOSEN[-1] is not None:
         return batch if _LANES_CHOSEN[-1] else runs
-    if n_runs >= LANES_FROM_RUNS or batch.signatures:
+    if n_runs >= LANES_FROM_RUNS or lanes_compiled(batch):
         return batch
+    hint_lanes(n_runs)
+    return runs
+
+
+def lanes_compiled(batch) -> bool:
+    """Whether the lanes ``batch`` (a key of :data:`ONE_BY_ONE`) are compiled,
+    in this process or in numba's cache."""
+    if batch.signatures:
+        return True
     index = jitcache.cache_index(batch)
-    return batch if index is not None and index.exists() else runs
+    return index is not None and index.exists()
+
+
+LANES_HINT_FROM = 10_000
+"""Runs one by one from which :func:`hint_lanes` says that the lanes would be faster."""
+
+_HINTED = []
+
+
+def hint_lanes(n_runs: int) -> None:
+    """Say once a process, on stderr, that ``n_runs`` runs (at least
+    :data:`LANES_HINT_FROM`) go one by one, and how to get the lanes."""
+    if n_runs < LANES_HINT_FROM or _HINTED or not _ANNOUNCE[-1]:
+        return
+    _HINTED.append(n_runs)
+    print(f"rubbersheet: {n_runs:,} runs one by one; `rubbersheet compile` builds the lanes once "
+          "(1-2 minutes), which run such batches 1.7-3.7 times faster", file=sys.stderr, flush=True)
 
 
 LONE = {dop853_membrane: dop853_membrane_lone, dopri_membrane: dopri_membrane_lone}
