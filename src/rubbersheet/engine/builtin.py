@@ -392,18 +392,18 @@ def batch_for(batch, n_runs: int):
         return batch
     if _LANES_CHOSEN[-1] is not None:
         return batch if _LANES_CHOSEN[-1] else runs
-    if n_runs >= LANES_FROM_RUNS or lanes_compiled(batch):
+    if n_runs >= LANES_FROM_RUNS or compiled_or_cached(batch):
         return batch
     hint_lanes(n_runs)
     return runs
 
 
-def lanes_compiled(batch) -> bool:
-    """Whether the lanes ``batch`` (a key of :data:`ONE_BY_ONE`) are compiled,
-    in this process or in numba's cache."""
-    if batch.signatures:
+def compiled_or_cached(dispatcher) -> bool:
+    """Whether a ``cache=True`` dispatcher is compiled in this process or
+    in numba's cache (so that its first call here does not compile)."""
+    if dispatcher.signatures:
         return True
-    index = jitcache.cache_index(batch)
+    index = jitcache.cache_index(dispatcher)
     return index is not None and index.exists()
 
 
@@ -475,8 +475,7 @@ def call(dispatcher, *args):
     probe = compiled(dispatcher)
     if probe.signatures or not _ANNOUNCE[-1]:
         return dispatcher(*args)
-    index = jitcache.cache_index(probe)
-    if index is None or not index.exists():
+    if not compiled_or_cached(probe):
         print(f"rubbersheet: compiling the engine ({dispatcher.__name__}), once per machine ...",
               file=sys.stderr, flush=True)
     misses = sum(probe.stats.cache_misses.values())
