@@ -142,6 +142,44 @@ def test_calibration_finds_the_root_and_the_agreeing_interval(monkeypatch):
     assert fit["status"] == "refused" and "no value" in fit["reason"]
 
 
+@pytest.mark.parametrize("separations, falls", [((0.44, 0.34, 0.26), "yes"), ((0.35, 0.10, 0.10), "yes"),
+                                                 ((0.35, 0.36, 0.10), "no"), ((0.30, 0.30, 0.30), "no")])
+def test_the_separation_at_30_s_falls_when_it_never_rises_and_ends_lower(separations, falls):
+    """separation-falls-with-m21: pairs that have touched stay at contact, so
+    two of them at 0.1 m still fall from an untouched pair (claims.toml readings)."""
+    ctx = Context(validation.model("default"))
+    for m21, separation in zip((1.0, 1.3, 1.6), separations):
+        ctx.cache["_cohesion", (m21,)] = {"separation_at": separation}
+    assert MEASURES["separation_falls"](ctx, ratios=[1.0, 1.3, 1.6]).value == falls
+
+
+def test_the_drive_compliance_ranges_from_a_held_speed_to_the_bare_gearmotor():
+    from rubbersheet.physics.vehicle import PAPER_HEAVY_COMPLIANCE
+
+    (drive,) = [p for p in calib.PARAMETERS if p.key == "paper-heavy.drive_compliance"]
+    assert (drive.lower, drive.upper) == (0.0, PAPER_HEAVY_COMPLIANCE)
+    assert drive.claim == "cohesion-time-m21-1.30"
+
+
+@pytest.mark.slow
+def test_the_drive_compliance_is_fitted_inside_its_range_and_its_training_claim_then_agrees():
+    """The two cars at m21 1.30 touch after about 25 s only with a drive
+    stiffer than the bare gearmotor (docs/validation.md): the fit lies inside
+    the range, below the gearmotor's line at its rated voltage."""
+    from rubbersheet.physics.vehicle import PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL, PAPER_TOP_SPEED
+    from rubbersheet.physics.vehicle import gearmotor_compliance
+
+    (drive,) = [p for p in calib.PARAMETERS if p.key == "paper-heavy.drive_compliance"]
+    (claim,) = select(load_claims(), [drive.claim])
+    fit = calib.fit_parameter(validation.model("default"), drive, claim, points=9)
+    assert fit["status"] == "fitted", fit["reason"]
+    lo, hi = fit["interval"]
+    assert drive.lower < lo <= fit["value"] <= hi < drive.upper
+    assert fit["value"] < gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL, 1.0)
+    row = score(claim, Context(validation.model("default").with_parameters({drive.key: fit["value"]})))
+    assert row["agrees"] and row["model"] == pytest.approx(25.0, abs=0.5)
+
+
 def test_calibration_files_are_checked_against_the_physical_range(tmp_path):
     good = tmp_path / "good.json"
     good.write_text(json.dumps({"calibrated": {"paper-light.com_offset": 0.0044}}))
@@ -220,6 +258,22 @@ def test_a_calibrated_interval_gives_the_prediction_a_range(tmp_path):
     calibration.write_text(json.dumps({"calibrated": {"paper-heavy.com_offset": 0.0099}, "parameters": []}))
     with pytest.raises(ValueError, match="has interval = None, which is not allowed"):
         calib.read_intervals(calibration)
+
+
+def test_each_prediction_carries_the_interval_of_the_parameter_it_depends_on(monkeypatch):
+    from rubbersheet.validation import predictions
+
+    seen = {}
+    monkeypatch.setitem(predictions.PREDICTIONS, "controller-escape-gain",
+                        lambda m, i: seen.setdefault("controller", i) and dict(id="controller-escape-gain"))
+    monkeypatch.setitem(predictions.PREDICTIONS, "cohesion-time-m21-1.37",
+                        lambda m, i: seen.setdefault("cohesion", i) or dict(id="cohesion-time-m21-1.37"))
+    lever = predictions.Interval(predictions.HEAVY_LEVER_ARM, 0.0099, 0.0098, 0.0100)
+    drive = predictions.Interval(predictions.HEAVY_DRIVE, 0.045, 0.036, 0.065)
+    rows = predictions.predict(validation.model("default"), [lever, drive],
+                               only=["controller-escape-gain", "cohesion-time-m21-1.37"])
+    assert seen == {"controller": drive, "cohesion": None}
+    assert [r["varies"] for r in rows] == [predictions.HEAVY_DRIVE, None]
 
 
 def test_the_noisy_cohesion_scenario_and_bad_prediction_ids():

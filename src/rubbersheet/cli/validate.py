@@ -111,9 +111,6 @@ def calibrate(
     out.print(f"parameters: {path} (rubbersheet validate --parameters {path})", highlight=False)
 
 
-HEAVY_LEVER_ARM = "paper-heavy.com_offset"  # the calibrated parameter whose interval the predictions carry
-
-
 def _print_predictions(rows) -> None:
     from rich.table import Table
 
@@ -147,17 +144,16 @@ def predict(
     from ..validation.calibration import read_intervals
     from ..validation.predictions import predict as make_predictions
 
-    chosen, interval = validation.model(model), None
+    chosen, intervals = validation.model(model), []
     if parameters is not None:
         intervals = read_intervals(parameters)
         chosen = chosen.with_parameters({i.key: i.value for i in intervals}, name=f"{model}+calibrated")
-        interval = next((i for i in intervals if i.key == HEAVY_LEVER_ARM), None)
     path = output / f"predictions-{chosen.name}.json"
     check_output_dir(output, writes=(path.name,))
     with run_progress(f"predicting with the {chosen.name} model") as advance:
-        rows = make_predictions(chosen, interval, _ids(only), progress=advance)
+        rows = make_predictions(chosen, intervals, _ids(only), progress=advance)
     result = dict(model=chosen.name, parameters=dict(chosen.parameters),
-                  interval=None if interval is None else vars(interval), predictions=rows)
+                  intervals=[vars(i) for i in intervals], predictions=rows)
     with atomic_path(path) as tmp:
         Path(tmp).write_text(json.dumps(with_citation(result), indent=1))
     if as_json:

@@ -30,10 +30,12 @@ from .measures import Context
 from .models import Model
 
 SCAN_POINTS = 25
-HEAVY_COMPLIANCE_RANGE = (
-    gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL, 1.0),
-    gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL,
-                         PAPER_HEAVY_BATTERY / PAPER_HEAVY_RATED_VOLTAGE))
+# dv/dF of the heavy car's drive: from a drive that holds its speed under load
+# (0: the paper's motor "provides constant speed (adjusted by potentiometer)")
+# to the bare gearmotor's torque-speed line with the top speed on the
+# battery's 3.7 V, the softest the hardware allows (docs/dynamics.md)
+HEAVY_COMPLIANCE_RANGE = (0.0, gearmotor_compliance(PAPER_TOP_SPEED, PAPER_HEAVY_NO_LOAD, PAPER_HEAVY_STALL,
+                                                    PAPER_HEAVY_BATTERY / PAPER_HEAVY_RATED_VOLTAGE))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,9 +60,9 @@ PARAMETERS = (
               "4 cm radius and no further forward than 1.2 times the heavy car's", points=49),
     Parameter("paper-heavy.drive_compliance", "cohesion-time-m21-1.30", HEAVY_COMPLIANCE_RANGE[0],
               HEAVY_COMPLIANCE_RANGE[1], "m/(s N)",
-              "dv/dF of the heavy car's drive (docs/dynamics.md, a motor that slows under load): its gearmotor's "
-              "torque-speed line with the car's 0.32 m/s top speed reached at the rated 4.5 V (the least) or at "
-              "the battery's 3.7 V (the most)", points=13),
+              "dv/dF of the heavy car's drive (docs/dynamics.md, a motor that slows under load): from a drive "
+              "that holds its speed (0; the paper: the motor 'provides constant speed') to its bare gearmotor's "
+              "torque-speed line with the car's 0.32 m/s top speed on the battery's 3.7 V (the most)", points=25),
 )
 
 

@@ -445,8 +445,11 @@ def uncoupled_separation_ratio(ctx, m21):
 
 @measure
 def separation_falls(ctx, ratios):
+    """Whether the separation at 30 s never rises with m21 and ends lower
+    than it starts: a pair that has touched stays at contact (claims.toml,
+    separation-falls-with-m21), as controller_margin_grows reads a margin."""
     seps = [ctx.cached(_cohesion, float(m))["separation_at"] for m in ratios]
-    falls = all(b < a for a, b in zip(seps, seps[1:]))
+    falls = all(b <= a + 1e-9 for a, b in zip(seps, seps[1:])) and seps[-1] < seps[0]
     return _yes_no(falls, ", ".join(f"{s:.3f}" for s in seps) + " m")
 
 

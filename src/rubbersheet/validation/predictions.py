@@ -58,7 +58,7 @@ def heavy_precession_at_rc(model: Model, sheet: str, interval: Optional[Interval
     """The heavy car's precession per radial period (deg) of a near-circular
     orbit at r_c on ``sheet`` (the perturbative value 2 pi / omega - 2 pi,
     omega^2 = 1 + r_c k'(r_c) / k(r_c), paper's spacetime section), at 0.2 m/s,
-    with its range over the heavy car's calibrated L_c."""
+    with its range over a calibrated parameter's interval (the heavy car's L_c)."""
     from ..spacetime import AxisymmetricSpacetime
 
     radii, precessions = [], []
@@ -128,8 +128,8 @@ def _escapes(model: Model, gain: float) -> bool:
 def escape_gain(model: Model, interval: Optional[Interval] = None, gains=CONTROLLER_GAINS) -> dict:
     """The smallest controller gain A (of ``gains``) from which on every larger
     gain keeps the controlled car (Fig. 8's set-up, the paper's gamma0 = 15 deg)
-    clear of the passive 165 g car for 60 s, with its range over the heavy
-    car's calibrated L_c; None where the largest gain does not (``escapes``:
+    clear of the passive 165 g car for 60 s, with its range over a calibrated
+    parameter's interval; None where the largest gain does not (``escapes``:
     whether each gain does, at the calibrated value)."""
     thresholds, escapes = [], None
     for m in _models(model, interval):
@@ -152,12 +152,24 @@ PREDICTIONS: dict[str, Callable] = {
     "controller-escape-gain": escape_gain,
 }
 
+HEAVY_LEVER_ARM = "paper-heavy.com_offset"
+HEAVY_DRIVE = "paper-heavy.drive_compliance"
+VARIES = {"heavy-precession-at-rc-D9.6": HEAVY_LEVER_ARM, "heavy-precession-at-rc-D5.3": HEAVY_LEVER_ARM,
+          "controller-escape-gain": HEAVY_DRIVE}
+"""The calibrated parameter whose interval each prediction carries: the one
+it depends on most (a circular orbit's precession does not feel the drive,
+theta = 90 deg; the controller's escape is decided by how the cars' drives
+slow on each other's dents). The cohesion times carry the noisy trials' spread."""
 
-def predict(model: Model, interval: Optional[Interval] = None, only=None,
+
+def predict(model: Model, intervals=(), only=None,
             progress: Optional[Callable[[float], None]] = None) -> list[dict]:
     """Every prediction (or those named in ``only``) with ``model``; each a
-    dict with ``id``, ``quantity``, ``value``, ``low``, ``high``, ``unit``
-    and ``command``."""
+    dict with ``id``, ``quantity``, ``value``, ``low``, ``high``, ``unit``,
+    ``command`` and ``varies`` (the key of the calibrated parameter whose
+    interval gives low and high, :data:`VARIES`, where ``intervals`` holds it;
+    None otherwise)."""
+    by_key = {i.key: i for i in intervals}
     names = list(PREDICTIONS) if only is None else list(only)
     for name in names:
         if name not in PREDICTIONS:
@@ -168,7 +180,8 @@ def predict(model: Model, interval: Optional[Interval] = None, only=None,
                              + (f" (did you mean {near[0]!r}?)" if near else ""))
     rows = []
     for k, name in enumerate(names):
-        rows.append(PREDICTIONS[name](model, interval))
+        interval = by_key.get(VARIES.get(name))
+        rows.append({**PREDICTIONS[name](model, interval), "varies": None if interval is None else interval.key})
         if progress is not None:
             progress((k + 1) / len(names))
     return rows
