@@ -38,7 +38,7 @@ from rubbersheet.spacetime import cached, geodesic, schwarzschild, timelike_velo
 m, x0 = schwarzschild(1.0), np.array([0.0, 20.0, np.pi / 2, 0.0])
 geodesic(m, x0, timelike_velocity(m, x0, np.array([0.0, 0.0, 0.045])), (0.0, 50.0))
 print(json.dumps({f.__name__: [sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()),
-                               str(jitcache.cache_index(f))]
+                               str(jitcache.cache_index(f)), jitcache.is_cached(f)]
                   for f in (builtin.dopri_membrane_lone, builtin.dop853_membrane_runs.share, builtin.observe_samples,
                             cached.schwarzschild_integrate, cached.schwarzschild_monitor)}))
 """
@@ -55,9 +55,9 @@ def run_script():
 def test_a_second_process_loads_the_engine_from_the_disk_cache():
     run_script()  # compiles and stores, unless an earlier process did
     stats, stderr = run_script()
-    for name, (hits, misses, index) in stats.items():
+    for name, (hits, misses, index, cached) in stats.items():
         assert misses == 0 and hits >= 1, (name, hits, misses)
-        assert Path(index).is_file(), index
+        assert Path(index).is_file() and cached, (index, cached)
     assert "compiling" not in stderr
 
 
@@ -72,6 +72,22 @@ def test_the_numba_internals_the_cache_reads_are_there():
     index = jitcache.cache_index(builtin.observe_samples)
     assert index is not None, "numba's dispatcher._cache._cache_file._index_path is gone"
     assert index.suffix == ".nbi" and "observe_samples" in index.name
+    cache_file = getattr(getattr(builtin.observe_samples, "_cache", None), "_cache_file", None)
+    assert callable(getattr(cache_file, "_load_index", None)), \
+        "numba's dispatcher._cache._cache_file._load_index is gone"
+
+
+def test_an_index_written_under_another_source_stamp_is_not_a_cached_entry(monkeypatch):
+    """After an edit, or another release installed over this one, the old
+    index file stays on disk and numba ignores it: is_cached must too, or a
+    batch would choose the lanes and compile them (engine.builtin.batch_for)."""
+    field, car = MembraneField(rubbersheet.Membrane.preset("paper-flat")), Vehicle.preset("paper-heavy")
+    simulate(field, [car], [(0.6, 0.0, 1.5)], 0.5, rtol=1e-6, atol=1e-9)  # observes its samples: loads or stores
+    cache_file = builtin.observe_samples._cache._cache_file
+    assert jitcache.is_cached(builtin.observe_samples) and cache_file._index_path
+    monkeypatch.setattr(cache_file, "_source_stamp", ("another", "stamp"))
+    assert jitcache.cache_index(builtin.observe_samples).is_file()
+    assert not jitcache.is_cached(builtin.observe_samples)
 
 
 def test_the_builtin_entry_points_are_taken_for_builtin_fields_and_laws():

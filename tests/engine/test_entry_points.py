@@ -123,31 +123,31 @@ def test_the_lanes_are_chosen_once_compiled_or_for_a_large_batch(monkeypatch, tm
     class Lanes:
         signatures = []
 
-    lanes, runs, index = Lanes(), object(), tmp_path / "lanes.nbi"
+    lanes, runs, in_cache = Lanes(), object(), []
     monkeypatch.setitem(builtin.ONE_BY_ONE, lanes, runs)
-    monkeypatch.setattr(builtin.jitcache, "cache_index", lambda dispatcher: index)
+    monkeypatch.setattr(builtin.jitcache, "is_cached", lambda dispatcher: bool(in_cache))
     assert builtin.batch_for(lanes, 1000) is runs
     assert builtin.batch_for(lanes, builtin.LANES_FROM_RUNS) is lanes
     with builtin.lanes_chosen(True):
         assert builtin.batch_for(lanes, 2) is lanes
-    index.write_text("")  # in the cache
+    in_cache.append(True)
     assert builtin.batch_for(lanes, 2) is lanes
     with builtin.lanes_chosen(False):
         assert builtin.batch_for(lanes, 2) is runs
-    index.unlink()
+    in_cache.clear()
     Lanes.signatures = ["compiled in this process"]
     assert builtin.batch_for(lanes, 2) is lanes
     grid_batch = builtin.ENTRY_POINTS["dop853", grid_slope][1]
     assert builtin.batch_for(grid_batch, 2) is grid_batch  # no lanes on a grid
 
 
-def test_a_large_batch_one_by_one_says_once_how_to_get_the_lanes(monkeypatch, tmp_path, capsys):
+def test_a_large_batch_one_by_one_says_once_how_to_get_the_lanes(monkeypatch, capsys):
     class Lanes:
         signatures = []
 
     lanes, runs = Lanes(), object()
     monkeypatch.setitem(builtin.ONE_BY_ONE, lanes, runs)
-    monkeypatch.setattr(builtin.jitcache, "cache_index", lambda dispatcher: tmp_path / "lanes.nbi")
+    monkeypatch.setattr(builtin.jitcache, "is_cached", lambda dispatcher: False)
     monkeypatch.setattr(builtin, "_HINTED", [])
     assert builtin.batch_for(lanes, builtin.LANES_HINT_FROM - 1) is runs
     assert capsys.readouterr().err == ""

@@ -401,10 +401,7 @@ def batch_for(batch, n_runs: int):
 def compiled_or_cached(dispatcher) -> bool:
     """Whether a ``cache=True`` dispatcher is compiled in this process or
     in numba's cache (so that its first call here does not compile)."""
-    if dispatcher.signatures:
-        return True
-    index = jitcache.cache_index(dispatcher)
-    return index is not None and index.exists()
+    return bool(dispatcher.signatures) or jitcache.is_cached(dispatcher)
 
 
 LANES_HINT_FROM = 10_000

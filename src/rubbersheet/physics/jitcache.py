@@ -13,7 +13,7 @@ Imported first by :mod:`rubbersheet.physics`, before any function is compiled.
 
 This module alone reads numba beyond its public API: the list of cache
 locators (``CacheImpl._locator_classes``) and a dispatcher's index file
-(:func:`cache_index`). numba is pinned below the next minor version in
+(:func:`cache_index`, :func:`is_cached`). numba is pinned below the next minor version in
 pyproject.toml, and tests/engine/test_cache.py names what moved if a new
 numba changes either.
 """
@@ -29,9 +29,10 @@ from numba.core import caching
 PACKAGE = Path(__file__).resolve().parent.parent
 COMPILED_LAYERS = ("physics", "engine", "spacetime")
 # Modules of those layers that no compiled function reads (pure front doors,
-# the threads a batch runs on, and the rigid car's pose, plain NumPy on the
-# compiled Green's functions): an edit there must not recompile the engine.
-NOT_COMPILED = ("engine/spec.py", "engine/threads.py", "physics/chassis.py")
+# the threads a batch runs on, the rigid car's pose, plain NumPy on the
+# compiled Green's functions, and this cache's own bookkeeping): an edit there
+# must not recompile the engine.
+NOT_COMPILED = ("engine/spec.py", "engine/threads.py", "physics/chassis.py", "physics/jitcache.py")
 
 
 @functools.lru_cache(maxsize=None)
@@ -99,6 +100,20 @@ def cache_index(dispatcher) -> Path | None:
         return Path(dispatcher._cache._cache_file._index_path)
     except AttributeError:
         return None
+
+
+def is_cached(dispatcher) -> bool:
+    """Whether numba's cache holds a fresh entry of a ``cache=True``
+    dispatcher, so that its first call here loads instead of compiling.
+
+    An index file alone does not say so: one written under another source
+    stamp (an edit, another release installed over this one) stays on disk,
+    and numba ignores it.
+    """
+    try:
+        return bool(dispatcher._cache._cache_file._load_index())
+    except AttributeError:
+        return False
 
 
 def install() -> None:
