@@ -62,7 +62,7 @@ def test_a_second_process_loads_the_engine_from_the_disk_cache():
 
 
 def test_the_numba_internals_the_cache_reads_are_there():
-    """physics/jitcache.py reads two names of numba beyond its public API
+    """physics/jitcache.py reads three names of numba beyond its public API
     (numba is pinned below the next minor version for it). If this fails, a
     new numba moved them: update jitcache and the pin together."""
     from numba.core import caching
