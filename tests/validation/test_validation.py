@@ -208,6 +208,31 @@ def test_validate_command_json_and_files(tmp_path):
     assert json.loads((tmp_path / "validation-default.json").read_text())["n_claims"] == 3
 
 
+def test_validate_calibrated_scores_with_the_shipped_calibration(tmp_path):
+    values = calib.read_parameters(calib.SHIPPED)  # inside every physical range
+    assert set(values) == {p.key for p in calib.PARAMETERS}
+    result = runner.invoke(app, ["validate", "--calibrated", "--claims", "turning-constant-measured", "-o",
+                                 str(tmp_path), "--json"])
+    assert result.exit_code == 0, result.output
+    card = json.loads(result.stdout)
+    assert card["model"] == "default+calibrated" and card["parameters"] == values
+    assert card["claims"][0]["agrees"] and not card["claims"][0]["held_out"]  # C = 0.073, its training claim
+    both = runner.invoke(app, ["validate", "--calibrated", "--parameters", str(calib.SHIPPED), "-o", str(tmp_path)])
+    assert both.exit_code == 2 and "--calibrated with --parameters" in both.output
+
+
+@pytest.mark.slow
+def test_the_shipped_calibration_is_what_calibrate_fits_today():
+    """validation/calibration-default.json is `rubbersheet calibrate` of the
+    default model: a change of the model or the claims that moves a fit
+    fails here until the file is made again (docs/validation.md)."""
+    shipped = json.loads(calib.SHIPPED.read_text())
+    fitted = validation.calibrate(validation.model("default"))
+    assert [f["status"] for f in fitted["parameters"]] == [f["status"] for f in shipped["parameters"]]
+    for key, value in shipped["calibrated"].items():
+        assert fitted["calibrated"][key] == pytest.approx(value, rel=1e-6), key
+
+
 def test_validate_command_bad_input_exits_2(tmp_path):
     result = runner.invoke(app, ["validate", "--claims", "rc-D13.8", "-o", str(tmp_path)])
     assert result.exit_code == 2 and "did you mean 'rc-D13.9'" in result.output

@@ -22,6 +22,17 @@ def _ids(claims: Optional[str]):
     return None if claims is None else [c.strip() for c in claims.split(",") if c.strip()]
 
 
+def _calibration_file(parameters: Optional[Path], calibrated: bool) -> Optional[Path]:
+    """The calibration file ``--parameters`` names, or the shipped one with ``--calibrated``."""
+    if calibrated and parameters is not None:
+        raise ValueError(f"--calibrated with --parameters {parameters} is not allowed: choose one")
+    if calibrated:
+        from ..validation.calibration import SHIPPED
+
+        return SHIPPED
+    return parameters
+
+
 def _print_card(card: dict) -> None:
     from rich.table import Table
 
@@ -42,6 +53,9 @@ def validate(
     claims: Optional[str] = typer.Option(None, "--claims", help="comma-separated claim ids (default: all)"),
     parameters: Optional[Path] = typer.Option(None, "--parameters",
                                               help="a JSON file of calibrated parameters (rubbersheet calibrate)"),
+    calibrated: bool = typer.Option(False, "--calibrated",
+                                    help="use the calibration shipped with the package (rubbersheet calibrate "
+                                         "of the default model)"),
     output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
     as_json: bool = typer.Option(False, "--json", help="print the scorecard as JSON on stdout, nothing else"),
     list_models: bool = typer.Option(False, "--list-models", help="list the models and exit"),
@@ -57,6 +71,7 @@ def validate(
             out.print(f"{name}: {m.description}", highlight=False)
         return
     chosen = validation.model(model)
+    parameters = _calibration_file(parameters, calibrated)
     if parameters is not None:
         chosen = chosen.with_parameters(validation.read_parameters(parameters), name=f"{model}+calibrated")
     stem = f"validation-{chosen.name}"
@@ -134,6 +149,8 @@ def predict(
     parameters: Optional[Path] = typer.Option(None, "--parameters",
                                               help="a JSON file of calibrated parameters (rubbersheet calibrate): "
                                                    "the predictions use them and carry their intervals"),
+    calibrated: bool = typer.Option(False, "--calibrated",
+                                    help="use the calibration shipped with the package"),
     only: Optional[str] = typer.Option(None, "--only", help="comma-separated prediction ids (default: all)"),
     output: Path = typer.Option(Path("rubbersheet-out"), "-o", "--output", help="output directory"),
     as_json: bool = typer.Option(False, "--json", help="print the predictions as JSON on stdout, nothing else"),
@@ -145,6 +162,7 @@ def predict(
     from ..validation.predictions import predict as make_predictions
 
     chosen, intervals = validation.model(model), []
+    parameters = _calibration_file(parameters, calibrated)
     if parameters is not None:
         intervals = read_intervals(parameters)
         chosen = chosen.with_parameters({i.key: i.value for i in intervals}, name=f"{model}+calibrated")

@@ -30,6 +30,9 @@ from .measures import Context
 from .models import Model
 
 SCAN_POINTS = 25
+SHIPPED = Path(__file__).with_name("calibration-default.json")
+"""``rubbersheet calibrate``'s file for the default model, shipped with the
+package (``validate --calibrated``); a test in the slow set fits it again."""
 # dv/dF of the heavy car's drive: from a drive that holds its speed under load
 # (0: the paper's motor "provides constant speed (adjusted by potentiometer)")
 # to the bare gearmotor's torque-speed line with the top speed on the
