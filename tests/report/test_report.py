@@ -44,6 +44,10 @@ def test_report_opens_with_the_scorecard(report):
     assert "claims agree; held out:" in table
     assert table.count("<tr>") >= 26  # the header and one row per claim
     assert "controller-A4-escapes" in table and "not computed in a quick build" in table
+    # the held-out claims judged with the shipped calibration: its summary, and its verdict where it differs
+    assert "with the calibration shipped with the package, model default+calibrated:" in table
+    cohesion = table[table.index("cohesion-time-m21-1.30"):]
+    assert "Calibrated (validate --calibrated): 25.0 s, agrees" in cohesion[:cohesion.index("</tr>")]
 
 
 def test_report_compares_the_three_slope_models_with_the_experiments(report):
