@@ -301,6 +301,15 @@ def test_each_prediction_carries_the_interval_of_the_parameter_it_depends_on(mon
     assert [r["varies"] for r in rows] == [predictions.HEAVY_DRIVE, None]
 
 
+def test_predict_calibrated_names_the_command_that_gives_each_value(tmp_path):
+    result = runner.invoke(app, ["predict", "--calibrated", "--only", "heavy-precession-at-rc-D5.3", "-o",
+                                 str(tmp_path), "--json"])
+    assert result.exit_code == 0, result.output
+    (row,) = json.loads(result.stdout)["predictions"]
+    assert row["command"] == "rubbersheet predict --only heavy-precession-at-rc-D5.3 --calibrated"
+    assert row["varies"] == "paper-heavy.com_offset" and row["low"] < row["value"] < row["high"]
+
+
 def test_the_noisy_cohesion_scenario_and_bad_prediction_ids():
     from rubbersheet.io.scenario import parse
     from rubbersheet.validation import predictions
