@@ -46,7 +46,7 @@ def test_report_opens_with_the_scorecard(report):
     assert "controller-A4-escapes" in table and "not computed in a quick build" in table
     # the held-out claims judged with the shipped calibration: its summary, and its verdict where it differs
     assert "with the calibration shipped with the package, model default+calibrated:" in table
-    cohesion = table[table.index("cohesion-time-m21-1.30"):]
+    cohesion = table[table.index("cohesion-time-m21-1.30: "):]  # its row (other rows' reasons name it too)
     assert "Calibrated (validate --calibrated): 25.0 s, agrees" in cohesion[:cohesion.index("</tr>")]
 
 
