@@ -90,6 +90,14 @@ def test_an_index_written_under_another_source_stamp_is_not_a_cached_entry(monke
     assert not jitcache.is_cached(builtin.observe_samples)
 
 
+def test_an_index_that_cannot_be_read_is_not_a_cached_entry(monkeypatch, tmp_path):
+    cache_file = builtin.observe_samples._cache._cache_file
+    broken = tmp_path / "broken.nbi"
+    broken.write_bytes(b"\x80\x04")  # a pickle cut short
+    monkeypatch.setattr(cache_file, "_index_path", str(broken))
+    assert not jitcache.is_cached(builtin.observe_samples)
+
+
 def test_the_builtin_entry_points_are_taken_for_builtin_fields_and_laws():
     field = MembraneField(rubbersheet.Membrane.preset("paper-flat"))
     car = Vehicle.preset("paper-heavy")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import pickle
 from pathlib import Path
 
 from numba.core import caching
@@ -112,8 +113,8 @@ def is_cached(dispatcher) -> bool:
     """
     try:
         return bool(dispatcher._cache._cache_file._load_index())
-    except AttributeError:
-        return False
+    except (AttributeError, OSError, EOFError, ValueError, pickle.UnpicklingError):
+        return False  # no disk cache, or an index numba could not read either
 
 
 def install() -> None:
