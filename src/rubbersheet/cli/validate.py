@@ -73,7 +73,7 @@ def validate(
     chosen = validation.model(model)
     parameters = _calibration_file(parameters, calibrated)
     if parameters is not None:
-        chosen = chosen.with_parameters(validation.read_parameters(parameters), name=f"{model}+calibrated")
+        chosen = validation.calibrated(chosen, parameters)
     stem = f"validation-{chosen.name}"
     check_output_dir(output, writes=(f"{stem}.png", f"{stem}.json"))
     with run_progress(f"scoring the claims with the {chosen.name} model") as advance:

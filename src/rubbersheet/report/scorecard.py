@@ -3,8 +3,7 @@
 
 from __future__ import annotations
 
-from ..validation import load_claims, model, read_parameters, summary_line, validate
-from ..validation.calibration import SHIPPED
+from ..validation import calibrated as with_calibration, load_claims, model, summary_line, validate
 from .html import Row, Section
 
 # measures left out of a quick build (noisy ensembles and the FEM; about a minute together), listed as such
@@ -26,13 +25,12 @@ def scorecard_section(ctx) -> Section:
     skipped = [c for c in claims if ctx.quick and c.measure in QUICK_SKIPS]
     ids = [c.id for c in claims if c not in skipped]
     card = validate(model("default"), ids, claims=claims)
-    calibrated = validate(model("default").with_parameters(read_parameters(SHIPPED), name="default+calibrated"),
-                          ids, claims=claims)
-    with_calibration = {row["id"]: row for row in calibrated["claims"]}
+    calibrated = validate(with_calibration(model("default")), ids, claims=claims)
+    by_id = {row["id"]: row for row in calibrated["claims"]}
     rows = []
     for row in card["claims"]:
         note = f"{row['where']}; rule: {row['rule']}" + ("" if row["held_out"] else "; training claim")
-        cal = with_calibration[row["id"]]
+        cal = by_id[row["id"]]
         if (cal["model_text"], cal["agrees"]) != (row["model_text"], row["agrees"]):
             note += f". Calibrated (validate --calibrated): {cal['model_text'] or 'no value'}, {_verdict(cal)}"
         if not row["agrees"] and row.get("reason"):

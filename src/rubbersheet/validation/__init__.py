@@ -4,13 +4,14 @@
 - :func:`load_claims`: the claims table (claims.toml), each with its rule of agreement.
 - :data:`MODELS`, :class:`Model`: the slope model and car parameters scored.
 - :func:`validate`: every claim computed with a model: the scorecard.
-- :func:`calibrate`: the parameters the paper does not give, fitted to the training claims.
+- :func:`calibrate`: the parameters the paper does not give, fitted to the training claims;
+  :func:`calibrated`: a model with them (by default the calibration shipped with the package).
 """
 
-from .calibration import PARAMETERS, calibrate, read_parameters
+from .calibration import PARAMETERS, calibrate, calibrated, read_parameters
 from .claims import APPROXIMATE, Claim, load_claims
 from .models import MODELS, Model, model
 from .scorecard import preset_notes, summary_line, validate
 
-__all__ = ["PARAMETERS", "calibrate", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS",
+__all__ = ["PARAMETERS", "calibrate", "calibrated", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS",
            "Model", "model", "preset_notes", "summary_line", "validate"]

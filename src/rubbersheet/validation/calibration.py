@@ -166,6 +166,13 @@ def read_parameters(path) -> dict:
     return dict(values)
 
 
+def calibrated(model: Model, path=SHIPPED) -> Model:
+    """``model`` with the parameters of a calibration file (by default the
+    one shipped with the package, :data:`SHIPPED`), each checked against its
+    physical range; named ``NAME+calibrated``."""
+    return model.with_parameters(read_parameters(path), name=f"{model.name}+calibrated")
+
+
 def read_intervals(path) -> list:
     """The fitted parameters of a ``rubbersheet calibrate`` file, each as a
     :class:`rubbersheet.validation.predictions.Interval` (value and the
