@@ -1,0 +1,33 @@
+"""The engine's tilt-controller runs (Fig. 8, two coupled cars) against an
+independent reference: the same cars in plain SciPy, solve_ivp on the
+membrane's tilt gradients (examples/controller_yaw_inertia.py)."""
+
+import pytest
+
+from examples.controller_yaw_inertia import COM_OFFSET, controller_run
+from rubbersheet import validation
+from rubbersheet.experiments.runner import run_scenario
+from rubbersheet.experiments.two_vehicle import controller_measures
+from rubbersheet.io import presets
+from rubbersheet.io.scenario import parse
+
+MODEL = validation.model("default").with_parameters({"paper-heavy.com_offset": COM_OFFSET})
+
+
+def _engine(gain):
+    text = MODEL.scenario_text(presets.controller_text(gain, None, 60.0))
+    run, ds, _ = run_scenario(parse(text, f"<controller A = {gain:g}>"))
+    return controller_measures(run, ds)
+
+
+@pytest.mark.parametrize("gain", [2.0, 8.0])
+def test_the_controlled_car_touches_when_the_reference_does(gain):
+    engine, reference = _engine(gain), controller_run(gain)
+    assert engine["touched"] and reference[0] == "contact"
+    assert engine["time_to_contact"] == pytest.approx(reference[1], abs=1e-3)  # s (they agree to 3e-5 s)
+
+
+def test_without_control_the_closest_approach_is_the_references():
+    engine, reference = _engine(0.0), controller_run(0.0)
+    assert not engine["touched"] and reference[0] == "clear"
+    assert engine["margin"] == pytest.approx(reference[2], abs=5e-4)  # m (both from samples: 1.2e-4 m apart)
