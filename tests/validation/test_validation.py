@@ -289,10 +289,15 @@ def test_each_prediction_carries_the_interval_of_the_parameter_it_depends_on(mon
     from rubbersheet.validation import predictions
 
     seen = {}
-    monkeypatch.setitem(predictions.PREDICTIONS, "controller-escape-gain",
-                        lambda m, i: seen.setdefault("controller", i) and dict(id="controller-escape-gain"))
-    monkeypatch.setitem(predictions.PREDICTIONS, "cohesion-time-m21-1.37",
-                        lambda m, i: seen.setdefault("cohesion", i) or dict(id="cohesion-time-m21-1.37"))
+
+    def recorded(name, key):
+        def prediction(model, interval):
+            seen[key] = interval
+            return dict(id=name)
+        return prediction
+
+    for name, key in (("controller-escape-gain", "controller"), ("cohesion-time-m21-1.37", "cohesion")):
+        monkeypatch.setitem(predictions.PREDICTIONS, name, recorded(name, key))
     lever = predictions.Interval(predictions.HEAVY_LEVER_ARM, 0.0099, 0.0098, 0.0100)
     drive = predictions.Interval(predictions.HEAVY_DRIVE, 0.045, 0.036, 0.065)
     rows = predictions.predict(validation.model("default"), [lever, drive],

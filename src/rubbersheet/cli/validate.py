@@ -164,8 +164,7 @@ def predict(
     chosen, intervals = validation.model(model), []
     parameters = _calibration_file(parameters, calibrated)
     if parameters is not None:
-        intervals = read_intervals(parameters)
-        chosen = chosen.with_parameters({i.key: i.value for i in intervals}, name=f"{model}+calibrated")
+        chosen, intervals = validation.calibrated(chosen, parameters), read_intervals(parameters)
     path = output / f"predictions-{chosen.name}.json"
     check_output_dir(output, writes=(path.name,))
     with run_progress(f"predicting with the {chosen.name} model") as advance:
