@@ -50,6 +50,15 @@ def test_report_opens_with_the_scorecard(report):
     assert "Calibrated (validate --calibrated): 25.0 s, agrees" in cohesion[:cohesion.index("</tr>")]
 
 
+def test_report_follows_the_scorecard_with_the_predictions(report):
+    html = report.read_text()
+    second = html.index('<section id="', html.index("</section>"))
+    assert html.startswith('<section id="predictions">', second)
+    table = html[second:html.index("</section>", second)]
+    assert "incline-speed-drop-5deg" in table and "parked-imu-tilt" in table
+    assert "rubbersheet predict --only heavy-precession-at-rc-D9.6 --calibrated" in table
+
+
 def test_report_compares_the_three_slope_models_with_the_experiments(report):
     html = report.read_text()
     start = html.index('<section id="models">')

@@ -8,6 +8,7 @@ docs/validation.md.
 
 import json
 import math
+import re
 
 import pytest
 from typer.testing import CliRunner
@@ -313,6 +314,70 @@ def test_predict_calibrated_names_the_command_that_gives_each_value(tmp_path):
     (row,) = json.loads(result.stdout)["predictions"]
     assert row["command"] == "rubbersheet predict --only heavy-precession-at-rc-D5.3 --calibrated"
     assert row["varies"] == "paper-heavy.com_offset" and row["low"] < row["value"] < row["high"]
+
+
+def test_the_incline_speed_drop_is_the_motor_line_of_the_calibrated_drive():
+    from rubbersheet.physics.vehicle import GRAVITY, Vehicle
+    from rubbersheet.validation.predictions import Interval, incline_speed_drop
+
+    assert incline_speed_drop(validation.model("default"))["value"] == 0.0  # a drive that holds its speed
+    drive = Interval("paper-heavy.drive_compliance", 0.0445, 0.0356, 0.0652)
+    row = incline_speed_drop(validation.model("default").with_parameters({drive.key: drive.value}), drive)
+    # independent: the drop is alpha tan(5 deg), alpha = dv/dF m g / v0 (docs/dynamics.md)
+    alphas = [c * Vehicle.preset("paper-heavy").mass * GRAVITY / 0.2 for c in (0.0445, 0.0356, 0.0652)]
+    expected = [100 * a * math.tan(math.radians(5.0)) for a in alphas]
+    assert row["value"] == pytest.approx(expected[0], rel=1e-12)
+    assert (row["low"], row["high"]) == pytest.approx((expected[1], expected[2]), rel=1e-12)
+    assert 3.0 < row["value"] < 3.3  # the 3.2 % the calibration's notes quote
+
+
+def test_the_parked_car_reads_its_level_pitch_only_on_its_rigid_body():
+    from rubbersheet.physics import chassis
+    from rubbersheet.validation.predictions import parked_imu_tilt
+
+    assert parked_imu_tilt(validation.model("default"))["value"] == 0.0  # the sheet is level at its centre
+    rigid = validation.model("rigid-imu")
+    row = parked_imu_tilt(rigid)
+    sheet, car = rigid.sheet("paper-flat"), rigid.car("paper-heavy")
+    pose = chassis.body_pose(sheet, car, chassis.paper_chassis("paper-heavy", sheet), (0.0, 0.0), 1.0)
+    # any heading: at the centre the body only pitches, nose up (the caster carries less than the wheels)
+    assert abs(pose.roll) < 1e-9 and pose.pitch > 0
+    assert row["value"] == pytest.approx(math.degrees(pose.pitch), rel=1e-9)
+    assert 9.0 < row["value"] < 12.0  # docs/dynamics.md: about 10.5 deg of level pitch
+
+
+def test_predictions_describe_a_gain_that_never_escapes_and_an_unmoved_range():
+    from rubbersheet.validation.predictions import describe
+
+    none = dict(value=None, low=None, high=None, unit="", gains=[0.0, 4.0, 8.0])
+    assert describe(none) == ("none of A 0, 4, 8", "")
+    flat = dict(value=0.0, low=0.0, high=0.0, unit="deg")
+    assert describe(flat) == ("0 deg", "")
+    assert describe({**flat, "high": 0.5}) == ("0 deg", "0 to 0.5 deg")
+
+
+def test_predict_with_another_model_names_it_in_each_command(tmp_path):
+    result = runner.invoke(app, ["predict", "--model", "motor", "--only", "incline-speed-drop-5deg", "-o",
+                                 str(tmp_path), "--json"])
+    assert result.exit_code == 0, result.output
+    (row,) = json.loads(result.stdout)["predictions"]
+    assert row["command"] == "rubbersheet predict --only incline-speed-drop-5deg --model motor"
+    car = validation.model("motor").car("paper-heavy")
+    assert row["value"] == pytest.approx(100 * car.motor_load_factor(0.2) * math.tan(math.radians(5.0)))
+
+
+def test_the_report_lists_the_predictions_and_what_a_quick_build_leaves_out(tmp_path):
+    from rubbersheet.report.predictions import predictions_section
+    from rubbersheet.report.sections import Context
+    from rubbersheet.validation.predictions import NOISY, PREDICTIONS
+
+    section = predictions_section(Context(tmp_path, quick=True))
+    by_id = {row.quantity.split(":")[0]: row for row in section.rows}
+    assert list(by_id) == [n for n in PREDICTIONS if n not in NOISY] + list(NOISY)
+    assert all(by_id[n].agreement == "input" and "quick" in by_id[n].ours for n in NOISY)
+    assert by_id["parked-imu-tilt"].ours == "0 deg" and "--model rigid-imu" in by_id["parked-imu-tilt"].comment
+    assert all(re.search(r"rubbersheet predict --only \S+ --calibrated", row.comment) for row in section.rows)
+    assert section.figures == []  # the cohesion figure needs the ensembles
 
 
 def test_the_noisy_cohesion_scenario_and_bad_prediction_ids():

@@ -129,16 +129,13 @@ def calibrate(
 def _print_predictions(rows) -> None:
     from rich.table import Table
 
+    from ..validation.predictions import describe
+
     table = Table(highlight=False)
     for header in ("prediction", "value", "range", "command"):
         table.add_column(header, overflow="fold")
     for row in rows:
-        unit = f" {row['unit']}" if row["unit"] else ""
-        value = "none" if row["value"] is None else f"{row['value']:.3g}{unit}"
-        spread = "" if row["low"] is None else f"{row['low']:.4g} to {row['high']:.4g}{unit}"
-        if "touched" in row:
-            spread += f" ({row['touched']} of {row['trials']} trials touch)"
-        table.add_row(f"{row['id']}: {row['quantity']}", value, spread, row["command"])
+        table.add_row(f"{row['id']}: {row['quantity']}", *describe(row), row["command"])
     out.print(table)
 
 
@@ -169,7 +166,8 @@ def predict(
     check_output_dir(output, writes=(path.name,))
     with run_progress(f"predicting with the {chosen.name} model") as advance:
         rows = make_predictions(chosen, intervals, _ids(only), progress=advance)
-    flag = " --calibrated" if calibrated else "" if parameters is None else f" --parameters {parameters}"
+    flag = ("" if model == "default" else f" --model {model}") + (
+        " --calibrated" if calibrated else "" if parameters is None else f" --parameters {parameters}")
     rows = [{**row, "command": row["command"] + flag} for row in rows]  # each command gives the same model
     result = dict(model=chosen.name, parameters=dict(chosen.parameters),
                   intervals=[vars(i) for i in intervals], predictions=rows)

@@ -35,3 +35,31 @@ def scorecard_figure(card: dict):
     ax.grid(axis="x", alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
     return fig
+
+
+# the paper's two timed pairs (Fig. merge c; claims cohesion-time-m21-1.30, the training claim, and -1.37)
+PAPER_CONTACTS = ((1.30, 25.0), (1.37, 12.0))
+
+
+def cohesion_prediction_figure(rows: list):
+    """Predicted time to contact of two cars against the mass ratio m21
+    (rows of ``rubbersheet predict``'s cohesion times: the median and the
+    range of the noisy trials that touched), with the paper's two pairs."""
+    fig, ax = plt.subplots(figsize=(6, 3.8), constrained_layout=True)
+    touched = [r for r in rows if r["value"] is not None]
+    m21 = np.array([r["m21"] for r in touched])
+    median = np.array([r["value"] for r in touched])
+    spread = np.array([[r["value"] - r["low"], r["high"] - r["value"]] for r in touched]).T.reshape(2, -1)
+    ax.errorbar(m21, median, yerr=spread, fmt="o-", capsize=3, color="tab:blue",
+                label="model, calibrated: median and range of the trials that touch")
+    for r in rows:
+        ax.annotate(f"{r['touched']}/{r['trials']}", (r["m21"], r["value"] if r["value"] is not None else 0.0),
+                    textcoords="offset points", xytext=(6, 4), fontsize=7)
+    ax.plot(*zip(*PAPER_CONTACTS), "k*", ms=9, label="the paper (one pair each; 1.30 trained on)")
+    ax.set(xlabel="mass ratio m21 (leader / trailing car)", ylabel="time to contact (s)",
+           title="two cars on the flat sheet: time to contact")
+    ax.set_ylim(bottom=0)
+    ax.margins(x=0.08)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

@@ -25,6 +25,7 @@ from ..validation.models import model as validation_model
 from .html import ModelRow, Row, Section
 from .movies import movie_section
 from .scorecard import scorecard_section
+from .predictions import predictions_section
 
 import matplotlib.pyplot as plt  # noqa: E402
 
@@ -933,5 +934,6 @@ def slope_models(ctx: Context) -> Section:
 
 SECTIONS.insert(0, slope_models)
 SECTIONS.insert(0, scorecard_section)  # report/scorecard.py: the report opens with `rubbersheet validate`
+SECTIONS.insert(1, predictions_section)  # report/predictions.py: `rubbersheet predict --calibrated`
 
 SECTIONS += [movie_section]  # report/movies.py: the paper's Movie S2, embedded

@@ -228,22 +228,30 @@ def eccentricity_trend(ctx, sheet, car, speed, lateral_offset):
     return Value(word, f"{word} ({rate:+.4f} per radian)")
 
 
+def imu_tilt(model: Model, sheet: str, car: str, position, heading: float):
+    """``(tilt, pose)``: the tilt (rad) the car's IMU reads standing at
+    ``position`` (m) with ``heading`` (rad) on the model's ``sheet``, and its
+    rigid body's pose (:class:`rubbersheet.physics.chassis.BodyPose`) where
+    the model has a chassis, else None: then the tilt is the sheet's under
+    the car's centre, its own dent counted once (the tilt model)."""
+    vehicle, membrane = model.car(car), model.sheet(sheet)
+    if model.chassis:
+        pose = chassis.body_pose(membrane, vehicle, chassis.paper_chassis(car, membrane), position, heading)
+        return pose.tilt, pose
+    _, grad = membrane.lone_vehicle_heights([list(position)], vehicle.mass, vehicle.radius)
+    return math.atan(math.hypot(*grad[0])), None
+
+
 @measure
 def tilt_on_circular_orbit(ctx, sheet, car, speed):
     orbit = _circular(ctx, sheet, car, speed)
     if orbit is None:
         return Value(None, "no circular orbit")
-    vehicle = ctx.model.car(car)
-    membrane = ctx.model.sheet(sheet)
-    if ctx.model.chassis:
-        pose = chassis.body_pose(membrane, vehicle, chassis.paper_chassis(car, membrane), (orbit.radius, 0.0),
-                                 math.pi / 2)
-        tilt = math.degrees(pose.tilt)
-        return Value(tilt, f"{tilt:.1f} deg (body: pitch {math.degrees(pose.pitch):.1f}, roll "
-                     f"{math.degrees(pose.roll):.1f} deg) at r_c = {orbit.radius:.3f} m")
-    _, grad = membrane.lone_vehicle_heights([[orbit.radius, 0.0]], vehicle.mass, vehicle.radius)
-    tilt = math.degrees(math.atan(math.hypot(*grad[0])))
-    return Value(tilt, f"{tilt:.1f} deg at r_c = {orbit.radius:.3f} m")
+    tilt, pose = imu_tilt(ctx.model, sheet, car, (orbit.radius, 0.0), math.pi / 2)
+    tilt = math.degrees(tilt)
+    body = "" if pose is None else (f" (body: pitch {math.degrees(pose.pitch):.1f}, roll "
+                                    f"{math.degrees(pose.roll):.1f} deg)")
+    return Value(tilt, f"{tilt:.1f} deg{body} at r_c = {orbit.radius:.3f} m")
 
 
 @measure

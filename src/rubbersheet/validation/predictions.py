@@ -26,6 +26,8 @@ COHESION_TRIALS = 8
 COHESION_DIFFUSION = 1e-3        # rad^2/s: docs/noise.md's level (the light car's 16 deg spread)
 CONTROLLER_GAINS = (0.0, 4.0, 8.0, 16.0, 32.0)
 CONTROLLER_DURATION = 60.0
+INCLINE_DEG = 5.0                # deg: the incline that settles the drive (docs/dynamics.md, the motor's validation)
+PARKED_SHEET = "paper-flat"      # the car parked at its centre, where the sheet is level
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,21 +147,86 @@ def escape_gain(model: Model, interval: Optional[Interval] = None, gains=CONTROL
                 command="rubbersheet predict --only controller-escape-gain")
 
 
+def incline_speed_drop(model: Model, interval: Optional[Interval] = None) -> dict:
+    """The heavy car's speed drop (% of its level speed) climbing a uniform
+    incline of :data:`INCLINE_DEG` straight up at its 0.2 m/s setting: the
+    engine's motor law, v = v0 - kappa tan(incline)
+    (:func:`rubbersheet.physics.speed.loaded_speed`, kappa =
+    :attr:`~rubbersheet.physics.vehicle.Vehicle.motor_droop`; docs/dynamics.md
+    "A motor that slows under load"), with its range over the drive's
+    calibrated interval. Measured, it settles speed-drops-when-close and the
+    drive: drive_compliance = drop v0 / (m g tan(incline))."""
+    from ..physics.speed import loaded_speed
+
+    uphill = math.tan(math.radians(INCLINE_DEG))
+    drops = [100.0 * (1.0 - loaded_speed(HEAVY_SPEED, uphill, m.car("paper-heavy").motor_droop) / HEAVY_SPEED)
+             for m in _models(model, interval)]
+    value, lo, hi = _spread(drops)
+    name = f"incline-speed-drop-{INCLINE_DEG:g}deg"
+    return dict(id=name, unit="%", value=value, low=lo, high=hi,
+                quantity=f"the heavy car's speed drop climbing a uniform {INCLINE_DEG:g} deg incline at its "
+                         f"{HEAVY_SPEED:g} m/s setting, against the level (settles speed-drops-when-close and the "
+                         "drive's calibration)",
+                command=f"rubbersheet predict --only {name}")
+
+
+def parked_imu_tilt(model: Model, interval: Optional[Interval] = None) -> dict:
+    """The tilt (deg) the heavy car's IMU reads parked at the centre of the
+    flat sheet (:data:`PARKED_SHEET`), where the sheet under it is level
+    (:func:`rubbersheet.validation.measures.imu_tilt`): with the model's
+    rigid chassis the level pitch of its unequally loaded contacts
+    (docs/dynamics.md, "The level pitch"; its centre of mass's height and
+    contact patches are derived from the hardware, not measured), without
+    one the sheet's tilt, 0. The range is over the heavy car's calibrated
+    L_c, which sets the caster's load. Measured, it settles typical-tilt and
+    the controller's claims: what the IMU reads before the car moves."""
+    from .measures import imu_tilt
+
+    tilts = [math.degrees(imu_tilt(m, PARKED_SHEET, "paper-heavy", (0.0, 0.0), 0.0)[0])
+             for m in _models(model, interval)]
+    value, lo, hi = _spread(tilts)
+    return dict(id="parked-imu-tilt", unit="deg", value=value, low=lo, high=hi,
+                quantity=f"the tilt the heavy car's IMU reads parked at the centre of the flat sheet "
+                         f"({PARKED_SHEET}; settles typical-tilt and the controller's claims)",
+                command="rubbersheet predict --only parked-imu-tilt")
+
+
+def describe(row: dict) -> tuple:
+    """``(value, range)``: a prediction's value and its uncertainty as the
+    CLI's table and the report show them."""
+    unit = f" {row['unit']}" if row["unit"] else ""
+    value = "none" if row["value"] is None else f"{row['value']:.3g}{unit}"
+    if row["value"] is None and "gains" in row:
+        value = "none of A " + ", ".join(f"{g:g}" for g in row["gains"])
+    same = row["low"] is None or f"{row['low']:.4g}" == f"{row['high']:.4g}"
+    spread = "" if same else f"{row['low']:.4g} to {row['high']:.4g}{unit}"
+    if "touched" in row:
+        spread += f" ({row['touched']} of {row['trials']} trials touch)"
+    return value, spread
+
+
 PREDICTIONS: dict[str, Callable] = {
     "heavy-precession-at-rc-D9.6": lambda m, i: heavy_precession_at_rc(m, "paper-D9.6", i),
     "heavy-precession-at-rc-D5.3": lambda m, i: heavy_precession_at_rc(m, "paper-D5.3", i),
     **{f"cohesion-time-m21-{r:.2f}": (lambda r: lambda m, i: cohesion_time(m, r))(r) for r in COHESION_RATIOS},
     "controller-escape-gain": escape_gain,
+    f"incline-speed-drop-{INCLINE_DEG:g}deg": incline_speed_drop,
+    "parked-imu-tilt": parked_imu_tilt,
 }
+NOISY = tuple(f"cohesion-time-m21-{r:.2f}" for r in COHESION_RATIOS)
+"""The predictions from noisy ensembles (about half of the time of all)."""
 
 HEAVY_LEVER_ARM = "paper-heavy.com_offset"
 HEAVY_DRIVE = "paper-heavy.drive_compliance"
 VARIES = {"heavy-precession-at-rc-D9.6": HEAVY_LEVER_ARM, "heavy-precession-at-rc-D5.3": HEAVY_LEVER_ARM,
-          "controller-escape-gain": HEAVY_DRIVE}
+          "controller-escape-gain": HEAVY_DRIVE, f"incline-speed-drop-{INCLINE_DEG:g}deg": HEAVY_DRIVE,
+          "parked-imu-tilt": HEAVY_LEVER_ARM}
 """The calibrated parameter whose interval each prediction carries: the one
 it depends on most (a circular orbit's precession does not feel the drive,
 theta = 90 deg; the controller's escape is decided by how the cars' drives
-slow on each other's dents). The cohesion times carry the noisy trials' spread."""
+slow on each other's dents; the incline's drop is the drive's; a parked
+car's pitch follows its caster's load, L_c). The cohesion times carry the
+noisy trials' spread."""
 
 
 def predict(model: Model, intervals=(), only=None,
