@@ -205,3 +205,15 @@ def test_absurd_positions_in_a_recording_are_refused(tmp_path):
 def test_compile_jobs_must_be_at_least_one(value):
     one_line_exit_2(runner.invoke(app, ["compile", "dop853_membrane", "--jobs", value]),
                     f"jobs must be a whole number of at least 1, not {value}")
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--r", "-1"], ["--r = -1.0", "off the cap and inside the frame: 0.1 <= r <= 1.15 m"]),
+    (["--r", "5"], ["--r = 5.0"]),
+    (["--preset", "paper-flat", "--r", "-0.1"], ["--r = -0.1", "inside the frame: 0 <= r"]),
+    (["--r", "nan"], ["--r = nan", "must be finite"]),
+    (["--heading", "inf"], ["--heading = inf", "must be finite"]),
+    (["--phi", "-inf"], ["--phi = -inf", "must be finite"]),
+])
+def test_pose_names_a_bad_stand(args, words):
+    one_line_exit_2(runner.invoke(app, ["pose", *args]), *words)

@@ -289,9 +289,13 @@ def pose(
 
     if car not in VEHICLE_PRESETS:
         raise InputError(f"--car = {car!r} is not allowed: choose one of {', '.join(VEHICLE_PRESETS)}")
+    for name, value in (("--r", r), ("--phi", phi), ("--heading", heading)):
+        if not math.isfinite(value):
+            raise InputError(f"{name} = {value!r} is not allowed: must be finite")
     sheet = membrane_from_table(dict(preset=preset), "rubbersheet pose")
     body = ch.paper_chassis(car, sheet)
     vehicle = Vehicle.preset(car, chassis=body)
+    _check_stand(sheet, vehicle, r)
     others = [((x, y), m, a) for x, y, m, a in map(parse_vehicle, other)]
     foot = (r * math.cos(math.radians(phi)), r * math.sin(math.radians(phi)))
     psi = math.radians(phi + heading)
@@ -304,6 +308,16 @@ def pose(
         print_json(dict(membrane=preset, car=car, chassis=dataclasses.asdict(body), pose=row), [])
         return
     out.print(_pose_table(preset, car, row))
+
+
+def _check_stand(sheet, vehicle, r: float) -> None:
+    """Refuse a radius where the car's body would overlap the cap or the frame (names ``--r``)."""
+    lo = sheet.cap_radius + vehicle.radius if sheet.has_cap else 0.0
+    hi = sheet.radius - vehicle.radius
+    if not lo <= r <= hi:
+        where = "off the cap and inside the frame" if sheet.has_cap else "inside the frame"
+        raise InputError(f"--r = {r!r} is not allowed: the car (radius {vehicle.radius:g} m) must stand {where}: "
+                         f"{lo:.6g} <= r <= {hi:.6g} m")
 
 
 def _sheet_tilt(sheet, vehicle, foot, others) -> float:
