@@ -217,3 +217,11 @@ def test_compile_jobs_must_be_at_least_one(value):
 ])
 def test_pose_names_a_bad_stand(args, words):
     one_line_exit_2(runner.invoke(app, ["pose", *args]), *words)
+
+
+@pytest.mark.parametrize("command, option", [("validate", "--claims"), ("predict", "--only")])
+def test_a_list_of_ids_that_names_none_is_refused_before_any_file(tmp_path, command, option):
+    out = tmp_path / "out"
+    line = one_line_exit_2(runner.invoke(app, [command, option, " , ", "-o", str(out)]), f"{option} = ' , '",
+                           "name at least one id")
+    assert "leave the option out" in line and not out.exists()

@@ -18,8 +18,15 @@ from .common import Commands, check_output_dir, number, out, print_json, reports
 command = Commands()
 
 
-def _ids(claims: Optional[str]):
-    return None if claims is None else [c.strip() for c in claims.split(",") if c.strip()]
+def _ids(listed: Optional[str], option: str):
+    """The comma-separated ids of ``option`` (None: all); a list that names none is refused."""
+    if listed is None:
+        return None
+    ids = [c.strip() for c in listed.split(",") if c.strip()]
+    if not ids:
+        raise ValueError(f"{option} = {listed!r} is not allowed: name at least one id, comma-separated "
+                         "(leave the option out for all)")
+    return ids
 
 
 def _calibration_file(parameters: Optional[Path], calibrated: bool) -> Optional[Path]:
@@ -74,10 +81,10 @@ def validate(
     parameters = _calibration_file(parameters, calibrated)
     if parameters is not None:
         chosen = validation.calibrated(chosen, parameters)
-    stem = f"validation-{chosen.name}"
+    stem, ids = f"validation-{chosen.name}", _ids(claims, "--claims")
     check_output_dir(output, writes=(f"{stem}.png", f"{stem}.json"))
     with run_progress(f"scoring the claims with the {chosen.name} model") as advance:
-        card = validation.validate(chosen, _ids(claims), progress=advance)
+        card = validation.validate(chosen, ids, progress=advance)
     from ..io.files import atomic_path, save_figure
     from ..plot.scorecard import scorecard_figure
 
@@ -162,10 +169,10 @@ def predict(
     parameters = _calibration_file(parameters, calibrated)
     if parameters is not None:
         chosen, intervals = validation.calibrated(chosen, parameters), read_intervals(parameters)
-    path = output / f"predictions-{chosen.name}.json"
+    path, ids = output / f"predictions-{chosen.name}.json", _ids(only, "--only")
     check_output_dir(output, writes=(path.name,))
     with run_progress(f"predicting with the {chosen.name} model") as advance:
-        rows = make_predictions(chosen, intervals, _ids(only), progress=advance)
+        rows = make_predictions(chosen, intervals, ids, progress=advance)
     flag = ("" if model == "default" else f" --model {model}") + (
         " --calibrated" if calibrated else "" if parameters is None else f" --parameters {parameters}")
     rows = [{**row, "command": row["command"] + flag} for row in rows]  # each command gives the same model
