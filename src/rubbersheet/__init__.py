@@ -30,6 +30,8 @@ _LAZY = {
     "polar_starts": ("rubbersheet.api", "polar_starts"),
     "simulate": ("rubbersheet.api", "simulate"),
     "run_spec": ("rubbersheet.api", "run_spec"),
+    "validate": ("rubbersheet.api", "validate"),
+    "predict": ("rubbersheet.api", "predict"),
     "RunOptions": ("rubbersheet.engine.spec", "RunOptions"),
     "RunSpec": ("rubbersheet.engine.spec", "RunSpec"),
     "sweep": ("rubbersheet.sweep", None),  # the subpackage, callable as rubbersheet.api.sweep

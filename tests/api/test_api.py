@@ -59,7 +59,7 @@ def test_doctests(module):
     finder = doctest.DocTestFinder(exclude_empty=True)
     tests = [t for t in finder.find(module) if t.examples]
     names = {t.name.rpartition(".")[2] for t in tests}
-    expected = {"simulate", "sweep", "analyze", "load_scenario"} if module is api else {"polar_starts",
+    expected = {"simulate", "sweep", "analyze", "load_scenario", "validate", "predict"} if module is api else {"polar_starts",
                                                                                      "initial_state"}
     assert expected <= names
     runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
@@ -283,3 +283,17 @@ def test_readme_python_example_runs_with_only_import_rubbersheet(capsys):
     assert len(runs.names) == 4 and runs.states.shape[1] == 4
     assert "peri" in printed and "apo" in printed and namespace["ds"].sizes["vehicle"] == 1
     assert namespace["orbit"].measures.outcome == "bound"
+
+
+def test_validate_and_predict_choose_the_model_as_the_commands_do(tmp_path):
+    card = rs.validate("motor", ["speed-drops-when-close"])
+    assert card["model"] == "motor" and card["n_claims"] == 1
+    calibrated = rs.validate(claims=["turning-constant-measured"], calibrated=True)
+    assert calibrated["model"] == "default+calibrated" and calibrated["n_agree"] == 1
+    (row,) = rs.predict("rigid-imu", ["parked-imu-tilt"], calibrated=True)
+    assert row["command"] == "rubbersheet predict --only parked-imu-tilt --model rigid-imu --calibrated"
+    assert row["low"] < row["value"] < row["high"] and row["varies"] == "paper-heavy.com_offset"
+    with pytest.raises(ValueError, match="calibrated with parameters .* is not allowed: choose one"):
+        rs.predict(calibrated=True, parameters=tmp_path / "calibration.json")
+    with pytest.raises(ValueError, match="model = 'nope' is not allowed"):
+        rs.validate("nope")

@@ -337,3 +337,24 @@ def test_disc_green_on_the_annulus_is_the_papers_model():
     np.testing.assert_allclose(z, paper.bare_height(*positions.T) + disc_loads, atol=1e-15)
     with pytest.raises(ValueError, match="green"):
         Membrane.preset("paper-D13.9", green="annulus")
+
+
+def test_vehicles_that_do_not_interact_may_overlap_but_not_leave_the_sheet():
+    m = Membrane.preset("paper-D13.9")
+    together = [[0.6, 0.0], [0.62, 0.0]]
+    with pytest.raises(ValueError, match="the vehicles overlap"):
+        m.check_vehicles(together, 0.165, 0.05)
+    positions, _, _ = m.check_vehicles(together, 0.165, 0.05, overlap=False)
+    assert positions.shape == (2, 2)
+    with pytest.raises(ValueError, match=r"positions\[1\] .*off the cap and inside the frame"):
+        m.check_vehicles([[0.6, 0.0], [1.19, 0.0]], 0.165, 0.05, overlap=False)
+
+
+def test_a_scenario_names_its_first_start_off_the_sheet():
+    from rubbersheet.io.scenario import ScenarioError, parse
+
+    cars = "".join(f'[[vehicle]]\npreset = "paper-heavy"\nspeed = 0.2\nr0 = {r}\n\n' for r in (0.6, 0.62, 1.3, 0.07))
+    text = f'[membrane]\npreset = "paper-D13.9"\n\n{cars}[run]\nduration = 1.0\ncoupled = false\n'
+    with pytest.raises(ScenarioError, match=r"vehicle\.2\.r0 = 1\.3 is not allowed"):
+        parse(text, "<test>")
+    assert len(parse(text.replace("r0 = 1.3", "r0 = 0.9").replace("r0 = 0.07", "r0 = 0.3"), "<t>").vehicles) == 4

@@ -4,7 +4,8 @@ Thin wrappers over the layers (docs/architecture.md), for a caller who wants
 one import: :func:`simulate` (engine.simulate.simulate with starts in
 degrees, one car broadcast over many starts, or a scenario), :class:`Run`
 (the engine's run with its Dataset, summary and apsides table),
-:func:`sweep` (sweep.run.run_sweep), :func:`analyze` (io.mocap,
+:func:`sweep` (sweep.run.run_sweep), :func:`validate` and :func:`predict`
+(the paper's claims and the predictions, validation), :func:`analyze` (io.mocap,
 analysis.prepare and analysis.apsides.measure_orbit on recordings or runs)
 and :func:`load_scenario` (io.scenario, io.presets). SI units and radians in
 what they return; degrees at the boundary (``*_deg`` parameters), as in
@@ -23,7 +24,8 @@ import numpy as np
 from ..engine.simulate import Run as EngineRun
 from ..engine.simulate import polar_starts
 
-__all__ = ["Run", "TrackAnalysis", "analyze", "load_scenario", "polar_starts", "run_spec", "simulate", "sweep"]
+__all__ = ["Run", "TrackAnalysis", "analyze", "load_scenario", "polar_starts", "predict", "run_spec", "simulate",
+           "sweep", "validate"]
 
 DEFAULT_SPEED = 0.2  # m/s: the engine's constant speed when none is given
 
@@ -412,3 +414,51 @@ def analyze(recording, *, membrane=None, vehicle_radius: float = 0.05, format: s
         measures = None if track.attrs["still"] else measure_orbit(track, sheet, vehicle_radius)
         out.append(TrackAnalysis(str(track.attrs["vehicle"]), int(track.attrs["segment"]), track, measures))
     return out
+
+
+def validate(model: str = "default", claims: Optional[Sequence[str]] = None, *, calibrated: bool = False,
+             parameters=None, progress=None) -> dict:
+    """Score the paper's claims with a model, as ``rubbersheet validate``
+    (docs/validation.md): the object ``validate --json`` prints, without its
+    files: ``model``, ``claims`` (``id``, ``paper``, ``model``, ``agrees``,
+    ``held_out``, ``reason``, ...), ``n_claims``, ``n_agree``,
+    ``n_held_out``, ``n_held_out_agree``.
+
+    ``model``: a name of :data:`rubbersheet.validation.MODELS`; ``claims``:
+    claim ids (None: all 40, some minutes); ``calibrated``: with the
+    calibration shipped with the package, or ``parameters``: a file of
+    ``rubbersheet calibrate`` (not both); ``progress(fraction)``: called
+    after each claim.
+
+    >>> import rubbersheet as rs
+    >>> card = rs.validate("default", ["turning-constant-theory", "imbalance-epsilon"])
+    >>> card["n_agree"], card["n_claims"]
+    (2, 2)
+    """
+    from .. import validation
+
+    chosen = validation.choose(model, parameters, calibrated).model
+    return validation.validate(chosen, None if claims is None else list(claims), progress=progress)
+
+
+def predict(model: str = "default", only: Optional[Sequence[str]] = None, *, calibrated: bool = False,
+            parameters=None, progress=None) -> list:
+    """What a model predicts that the paper did not measure, as ``rubbersheet
+    predict`` (docs/validation.md, "Predictions"): one dict per prediction,
+    ``id``, ``quantity``, ``value``, ``low``, ``high`` (its uncertainty:
+    the range over the calibrated parameter it depends on, or the noisy
+    trials' spread), ``unit``, ``varies`` and ``command`` (the command line
+    that gives the same value). The arguments as :func:`validate`; ``only``:
+    prediction ids (None: all, about half a minute).
+
+    >>> import rubbersheet as rs
+    >>> (row,) = rs.predict(only=["incline-speed-drop-5deg"], calibrated=True)
+    >>> round(row["value"], 2), row["unit"], row["command"]
+    (3.15, '%', 'rubbersheet predict --only incline-speed-drop-5deg --calibrated')
+    """
+    from .. import validation
+    from ..validation.predictions import predict as predictions
+
+    choice = validation.choose(model, parameters, calibrated)
+    rows = predictions(choice.model, choice.intervals, None if only is None else list(only), progress=progress)
+    return [{**row, "command": row["command"] + choice.flags} for row in rows]

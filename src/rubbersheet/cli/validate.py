@@ -18,6 +18,9 @@ from .common import Commands, check_output_dir, number, out, print_json, reports
 command = Commands()
 
 
+OPTIONS = ("--calibrated", "--parameters")  # how the commands name the calibration's two options
+
+
 def _ids(listed: Optional[str], option: str):
     """The comma-separated ids of ``option`` (None: all); a list that names none is refused."""
     if listed is None:
@@ -27,17 +30,6 @@ def _ids(listed: Optional[str], option: str):
         raise ValueError(f"{option} = {listed!r} is not allowed: name at least one id, comma-separated "
                          "(leave the option out for all)")
     return ids
-
-
-def _calibration_file(parameters: Optional[Path], calibrated: bool) -> Optional[Path]:
-    """The calibration file ``--parameters`` names, or the shipped one with ``--calibrated``."""
-    if calibrated and parameters is not None:
-        raise ValueError(f"--calibrated with --parameters {parameters} is not allowed: choose one")
-    if calibrated:
-        from ..validation.calibration import SHIPPED
-
-        return SHIPPED
-    return parameters
 
 
 def _print_card(card: dict) -> None:
@@ -77,10 +69,7 @@ def validate(
         for name, m in validation.MODELS.items():
             out.print(f"{name}: {m.description}", highlight=False)
         return
-    chosen = validation.model(model)
-    parameters = _calibration_file(parameters, calibrated)
-    if parameters is not None:
-        chosen = validation.calibrated(chosen, parameters)
+    chosen = validation.choose(model, parameters, calibrated, OPTIONS).model
     stem, ids = f"validation-{chosen.name}", _ids(claims, "--claims")
     check_output_dir(output, writes=(f"{stem}.png", f"{stem}.json"))
     with run_progress(f"scoring the claims with the {chosen.name} model") as advance:
@@ -162,20 +151,15 @@ def predict(
     """What the model predicts that the paper did not measure, each with its uncertainty."""
     from .. import validation
     from ..io.files import atomic_path
-    from ..validation.calibration import read_intervals
     from ..validation.predictions import predict as make_predictions
 
-    chosen, intervals = validation.model(model), []
-    parameters = _calibration_file(parameters, calibrated)
-    if parameters is not None:
-        chosen, intervals = validation.calibrated(chosen, parameters), read_intervals(parameters)
+    choice = validation.choose(model, parameters, calibrated, OPTIONS)
+    chosen, intervals = choice.model, choice.intervals
     path, ids = output / f"predictions-{chosen.name}.json", _ids(only, "--only")
     check_output_dir(output, writes=(path.name,))
     with run_progress(f"predicting with the {chosen.name} model") as advance:
         rows = make_predictions(chosen, intervals, ids, progress=advance)
-    flag = ("" if model == "default" else f" --model {model}") + (
-        " --calibrated" if calibrated else "" if parameters is None else f" --parameters {parameters}")
-    rows = [{**row, "command": row["command"] + flag} for row in rows]  # each command gives the same model
+    rows = [{**row, "command": row["command"] + choice.flags} for row in rows]  # each gives the same model
     result = dict(model=chosen.name, parameters=dict(chosen.parameters),
                   intervals=[vars(i) for i in intervals], predictions=rows)
     with atomic_path(path) as tmp:

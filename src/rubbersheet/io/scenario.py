@@ -444,13 +444,18 @@ def check_start(scenario: Scenario) -> None:
     from ..engine.contact import check_no_overlap
 
     positions = start_positions(scenario)
-    listed = len(positions) - scenario.swarm_size
-    for k, (setup, p) in enumerate(zip(scenario.vehicles[:listed], positions)):
-        try:
-            scenario.membrane.check_vehicles([p], setup.vehicle.mass, setup.vehicle.radius)
-        except ValueError as exc:
-            raise ScenarioError(f"{scenario.source}: vehicle.{k}.r0 = {setup.r0!r} is not allowed: "
-                                f"{str(exc).split(': ', 1)[-1].split('is not allowed: ')[-1]}") from None
+    listed = scenario.vehicles[:len(positions) - scenario.swarm_size]
+    try:  # all at once; vehicle by vehicle only to name the one refused
+        scenario.membrane.check_vehicles(positions[:len(listed)], [s.vehicle.mass for s in listed],
+                                         [s.vehicle.radius for s in listed], overlap=False)
+    except ValueError:
+        for k, (setup, p) in enumerate(zip(listed, positions)):
+            try:
+                scenario.membrane.check_vehicles([p], setup.vehicle.mass, setup.vehicle.radius)
+            except ValueError as exc:
+                raise ScenarioError(f"{scenario.source}: vehicle.{k}.r0 = {setup.r0!r} is not allowed: "
+                                    f"{str(exc).split(': ', 1)[-1].split('is not allowed: ')[-1]}") from None
+        raise
     if scenario.coupled and len(positions) > 1:
         radii = [v.vehicle.radius for v in scenario.vehicles]
         try:

@@ -200,8 +200,10 @@ class Membrane:
                              f"frame, r <= {self.radius} m")
 
     # -- vehicles -----------------------------------------------------------
-    def check_vehicles(self, positions, masses, radii):
+    def check_vehicles(self, positions, masses, radii, overlap: bool = True):
         """Validate vehicles; return float arrays (N, 2), (N,), (N,).
+        ``overlap=False`` leaves out the test that no two overlap (vehicles
+        that do not interact, each alone on the sheet).
 
         Raises ValueError naming the first offending parameter.
         """
@@ -227,7 +229,7 @@ class Membrane:
                      (lo <= r[k] <= hi) if self.has_cap else r[k] <= hi,
                      f"the vehicle must lie {where}: {lo:.6g} <= r <= {hi:.6g} m"
                      if self.has_cap else f"the vehicle must lie {where}: r <= {hi:.6g} m")
-        for k in range(n):
+        for k in range(n if overlap else 0):
             gaps = np.hypot(*(positions[k + 1:] - positions[k]).T) - radii[k + 1:] - radii[k]
             for j in np.flatnonzero(gaps < 0):
                 j = j + k + 1

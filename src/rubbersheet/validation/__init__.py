@@ -5,13 +5,14 @@
 - :data:`MODELS`, :class:`Model`: the slope model and car parameters scored.
 - :func:`validate`: every claim computed with a model: the scorecard.
 - :func:`calibrate`: the parameters the paper does not give, fitted to the training claims;
-  :func:`calibrated`: a model with them (by default the calibration shipped with the package).
+  :func:`calibrated`: a model with them (by default the calibration shipped with the package);
+  :func:`choose`: a model by name, calibrated or not, as ``validate`` and ``predict`` take it.
 """
 
-from .calibration import PARAMETERS, calibrate, calibrated, read_parameters
+from .calibration import PARAMETERS, Choice, calibrate, calibrated, choose, read_parameters
 from .claims import APPROXIMATE, Claim, load_claims
 from .models import MODELS, Model, model
 from .scorecard import preset_notes, summary_line, validate
 
-__all__ = ["PARAMETERS", "calibrate", "calibrated", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS",
+__all__ = ["PARAMETERS", "Choice", "calibrate", "calibrated", "choose", "read_parameters", "APPROXIMATE", "Claim", "load_claims", "MODELS",
            "Model", "model", "preset_notes", "summary_line", "validate"]

@@ -173,6 +173,39 @@ def calibrated(model: Model, path=SHIPPED) -> Model:
     return model.with_parameters(read_parameters(path), name=f"{model.name}+calibrated")
 
 
+
+@dataclasses.dataclass(frozen=True)
+class Choice:
+    """A model chosen as ``validate`` and ``predict`` choose it: ``model``
+    (with the calibration's parameters where one was chosen), ``intervals``
+    (its fitted parameters' intervals, :func:`read_intervals`; empty without
+    a calibration) and ``flags``, the command-line flags that choose the same
+    model (``" --model motor --calibrated"``; ``""`` for the default alone)."""
+
+    model: Model
+    intervals: list
+    flags: str
+
+
+def choose(name: str = "default", parameters=None, shipped: bool = False,
+           options=("calibrated", "parameters")) -> Choice:
+    """The model ``name`` (:data:`rubbersheet.validation.MODELS`) with the
+    parameters of a calibration file: ``parameters`` (a file of
+    ``rubbersheet calibrate``) or, with ``shipped``, the one shipped with
+    the package (:data:`SHIPPED`). ValueError for both at once, naming
+    ``options`` (the CLI's ``--calibrated``, ``--parameters``)."""
+    from .models import model as named
+
+    if shipped and parameters is not None:
+        raise ValueError(f"{options[0]} with {options[1]} {parameters} is not allowed: choose one")
+    chosen, path = named(name), SHIPPED if shipped else parameters
+    flags = "" if name == "default" else f" --model {name}"
+    if path is None:
+        return Choice(chosen, [], flags)
+    flags += " --calibrated" if shipped else f" --parameters {path}"
+    return Choice(calibrated(chosen, path), read_intervals(path), flags)
+
+
 def read_intervals(path) -> list:
     """The fitted parameters of a ``rubbersheet calibrate`` file, each as a
     :class:`rubbersheet.validation.predictions.Interval` (value and the
