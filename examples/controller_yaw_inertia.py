@@ -8,7 +8,11 @@ gamma0) / gamma0), v0 = 0.15 m/s, gamma0 = 15 deg, within 0.05 v0 and
 at r = 0.4 m; both heading 90 deg (the preset ``controller-A*``). The sheet's
 tilt gradients come from ``Membrane.vehicle_tilt_gradients``, the integration
 from ``scipy.integrate.solve_ivp``: nothing of the engine. The sensor reads
-the sheet's tilt plus a fixed nose-up pitch (0 deg: the engine's default).
+the sheet's tilt plus a fixed nose-up pitch (0 deg: the engine's default),
+or, with ``--floor``, the sheet's tilt with a reading floor in quadrature,
+gamma = sqrt(tilt^2 + floor^2): an IMU whose arccos(a_z / |a|) of a driving
+car's raw accelerations is lifted by the vibration, whatever the heading
+(docs/validation.md, the controller).
 
 * first order (the paper's eomGen1/2): psi' = C g (grad z x u) / v;
 * yaw equation: psi'' = (L_c / (R_v^2/2 + L_c^2)) (g (grad z x u) - v psi' / C),
@@ -20,6 +24,7 @@ none of the controller's outcomes at A = 2, 4, 8: the yaw inertia is not
 what the model's controller lacks (docs/validation.md).
 
 Run: python examples/controller_yaw_inertia.py [PITCH_DEG ...]   (default: 0 13)
+     python examples/controller_yaw_inertia.py --floor FLOOR_DEG ...   (the first-order law)
 """
 
 import math
@@ -52,7 +57,7 @@ def _field_points(s):
     return pos
 
 
-def _drive(s, sheet, gain, pitch):
+def _drive(s, sheet, gain, pitch, floor=0.0):
     """(speeds, grad z x u of each car, the controlled car's sensed tilt)."""
     grad = sheet.vehicle_tilt_gradients(_field_points(s), MASSES, RADII)
     cross, along = [], []
@@ -60,17 +65,19 @@ def _drive(s, sheet, gain, pitch):
         cross.append(grad[i, 0] * math.sin(psi) - grad[i, 1] * math.cos(psi))
         along.append(grad[i, 0] * math.cos(psi) + grad[i, 1] * math.sin(psi))
     tilt = math.atan(math.hypot(along[0] + math.tan(pitch), cross[0]))
+    if floor > 0.0:
+        tilt = math.hypot(tilt, floor)
     v = min(max(V0 * (1 + gain * (tilt - GAMMA0) / GAMMA0), 0.05 * V0), V_MAX)
     return (v, V_PASSIVE), cross, tilt
 
 
-def controller_run(gain, pitch_deg=0.0, yaw=False, duration=60.0):
+def controller_run(gain, pitch_deg=0.0, yaw=False, duration=60.0, floor_deg=0.0):
     """One run: ``("contact", t)``, ``("frame", t, b)`` or ``("clear", None, b)``,
     ``b`` the closest approach (m)."""
-    sheet, pitch = rs.Membrane.preset("paper-flat"), math.radians(pitch_deg)
+    sheet, pitch, floor = rs.Membrane.preset("paper-flat"), math.radians(pitch_deg), math.radians(floor_deg)
 
     def rhs(t, s):
-        speeds, cross, _ = _drive(s, sheet, gain, pitch)
+        speeds, cross, _ = _drive(s, sheet, gain, pitch, floor)
         d = np.zeros_like(s)
         for i, (v, c) in enumerate(zip(speeds, cross)):
             d[3 * i], d[3 * i + 1] = v * math.cos(s[3 * i + 2]), v * math.sin(s[3 * i + 2])
@@ -92,7 +99,7 @@ def controller_run(gain, pitch_deg=0.0, yaw=False, duration=60.0):
     phi = math.radians(45.0)
     s0 = [0.6 * math.cos(phi), 0.6 * math.sin(phi), phi + math.pi / 2, 0.4, 0.0, math.pi / 2]
     if yaw:  # start on the first-order law's heading rates
-        speeds, cross, _ = _drive(np.array(s0), sheet, gain, pitch)
+        speeds, cross, _ = _drive(np.array(s0), sheet, gain, pitch, floor)
         s0 += [TURNING * GRAVITY * c / v for v, c in zip(speeds, cross)]
     sol = solve_ivp(rhs, (0.0, duration), s0, rtol=1e-8, atol=1e-10, events=[contact, frame], max_step=0.05,
                     dense_output=True)
@@ -121,5 +128,15 @@ def main(pitches):
                       flush=True)
 
 
+def main_floors(floors):
+    for floor in floors:
+        for gain in (0.0, 2.0, 4.0, 8.0):
+            print(f"floor {floor:4.1f} deg, first order, A = {gain:g}: "
+                  f"{_words(controller_run(gain, floor_deg=floor))}", flush=True)
+
+
 if __name__ == "__main__":
-    main([float(a) for a in sys.argv[1:]] or [0.0, 13.0])
+    if sys.argv[1:2] == ["--floor"]:
+        main_floors([float(a) for a in sys.argv[2:]] or [13.0])
+    else:
+        main([float(a) for a in sys.argv[1:]] or [0.0, 13.0])

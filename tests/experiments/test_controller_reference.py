@@ -31,3 +31,24 @@ def test_without_control_the_closest_approach_is_the_references():
     engine, reference = _engine(0.0), controller_run(0.0)
     assert not engine["touched"] and reference[0] == "clear"
     assert engine["margin"] == pytest.approx(reference[2], abs=5e-4)  # m (both from samples: 1.2e-4 m apart)
+
+
+def test_a_reading_floor_adds_in_quadrature_whatever_the_heading():
+    import math
+
+    import numpy as np
+
+    import rubbersheet as rs
+    from examples.controller_yaw_inertia import _drive
+
+    sheet, floor = rs.Membrane.preset("paper-flat"), math.radians(13.0)
+    start = np.array([0.6 / math.sqrt(2), 0.6 / math.sqrt(2), math.radians(135.0), 0.4, 0.0, math.pi / 2])
+    tilts = []
+    for heading in (0.0, 1.0, 2.5):  # the controlled car turned on the spot: its tilt keeps its size
+        state = start.copy()
+        state[2] = heading
+        bare, read = _drive(state, sheet, 4.0, 0.0)[2], _drive(state, sheet, 4.0, 0.0, floor)[2]
+        assert read == pytest.approx(math.hypot(bare, floor), rel=1e-12)
+        tilts.append(read)
+    assert max(tilts) - min(tilts) < 1e-12
+    assert math.degrees(tilts[0]) == pytest.approx(14.9, abs=0.05)  # docs/validation.md: 14.9 deg at the start
