@@ -294,7 +294,7 @@ def test_each_prediction_carries_the_interval_of_the_parameter_it_depends_on(mon
     def recorded(name, key):
         def prediction(model, interval):
             seen[key] = interval
-            return dict(id=name)
+            return dict(id=name, command=f"rubbersheet predict --only {name}")
         return prediction
 
     for name, key in (("controller-escape-gain", "controller"), ("cohesion-time-m21-1.37", "cohesion")):

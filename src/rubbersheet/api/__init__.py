@@ -460,5 +460,5 @@ def predict(model: str = "default", only: Optional[Sequence[str]] = None, *, cal
     from ..validation.predictions import predict as predictions
 
     choice = validation.choose(model, parameters, calibrated)
-    rows = predictions(choice.model, choice.intervals, None if only is None else list(only), progress=progress)
-    return [{**row, "command": row["command"] + choice.flags} for row in rows]
+    return predictions(choice.model, choice.intervals, None if only is None else list(only), progress=progress,
+                       flags=choice.flags)

@@ -158,8 +158,7 @@ def predict(
     path, ids = output / f"predictions-{chosen.name}.json", _ids(only, "--only")
     check_output_dir(output, writes=(path.name,))
     with run_progress(f"predicting with the {chosen.name} model") as advance:
-        rows = make_predictions(chosen, intervals, ids, progress=advance)
-    rows = [{**row, "command": row["command"] + choice.flags} for row in rows]  # each gives the same model
+        rows = make_predictions(chosen, intervals, ids, progress=advance, flags=choice.flags)
     result = dict(model=chosen.name, parameters=dict(chosen.parameters),
                   intervals=[vars(i) for i in intervals], predictions=rows)
     with atomic_path(path) as tmp:

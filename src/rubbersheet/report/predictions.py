@@ -4,19 +4,17 @@ did not measure (``rubbersheet predict --calibrated``; docs/validation.md,
 
 from __future__ import annotations
 
-from ..validation import calibrated as with_calibration, model
-from ..validation.calibration import SHIPPED, read_intervals
+from ..validation import choose
 from ..validation.predictions import COHESION_TRIALS, NOISY, PREDICTIONS, describe, predict
 from .html import Row, Section
 
 # predictions whose value hangs on the car's rigid body: shown for the model rigid-imu too
 BODY = ("parked-imu-tilt",)
-FLAG = " --calibrated"
 
 
 def _note(row, spread: str) -> str:
     over = f" over {row['varies']}'s calibrated interval" if row["varies"] else ""
-    return (f"uncertainty: {spread}{over}; " if spread else "") + row["command"] + FLAG
+    return (f"uncertainty: {spread}{over}; " if spread else "") + row["command"]
 
 
 def predictions_section(ctx) -> Section:
@@ -26,10 +24,11 @@ def predictions_section(ctx) -> Section:
     model rigid-imu's beside it."""
     from ..plot.scorecard import cohesion_prediction_figure
 
-    intervals = read_intervals(SHIPPED)
+    shipped, rigid = choose("default", shipped=True), choose("rigid-imu", shipped=True)
     skipped = [name for name in PREDICTIONS if ctx.quick and name in NOISY]
-    rows = predict(with_calibration(model("default")), intervals, [n for n in PREDICTIONS if n not in skipped])
-    body = {r["id"]: r for r in predict(with_calibration(model("rigid-imu")), intervals, BODY)}
+    rows = predict(shipped.model, shipped.intervals, [n for n in PREDICTIONS if n not in skipped],
+                   flags=shipped.flags)
+    body = {r["id"]: r for r in predict(rigid.model, rigid.intervals, BODY)}
     table = []
     for row in rows:
         value, spread = describe(row)
@@ -40,7 +39,7 @@ def predictions_section(ctx) -> Section:
                      + (f" ({rigid_spread})" if rigid_spread else ""))
         table.append(Row(f"{row['id']}: {row['quantity']}", "not measured", value, "new", note))
     table += [Row(f"{name}: time to contact of two cars, {COHESION_TRIALS} noisy trials", "not measured",
-                  "not computed in a quick build", "input", f"rubbersheet predict --only {name}{FLAG}")
+                  "not computed in a quick build", "input", f"rubbersheet predict --only {name}{shipped.flags}")
               for name in skipped]
     cohesion = [r for r in rows if r["id"] in NOISY]
     figures = [ctx.figure(cohesion_prediction_figure(cohesion), "predictions-cohesion.png")] if cohesion else []

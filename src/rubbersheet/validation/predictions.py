@@ -28,6 +28,12 @@ CONTROLLER_GAINS = (0.0, 4.0, 8.0, 16.0, 32.0)
 CONTROLLER_DURATION = 60.0
 INCLINE_DEG = 5.0                # deg: the incline that settles the drive (docs/dynamics.md, the motor's validation)
 PARKED_SHEET = "paper-flat"      # the car parked at its centre, where the sheet is level
+INCLINE_ID = f"incline-speed-drop-{INCLINE_DEG:g}deg"
+
+
+def cohesion_id(m21: float) -> str:
+    """The id of the prediction of the time to contact at mass ratio m21."""
+    return f"cohesion-time-m21-{m21:.2f}"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,12 +115,12 @@ def cohesion_time(model: Model, m21: float, trials: int = COHESION_TRIALS) -> di
     and the range of the trials that touched."""
     times = _contact_times(model, m21, trials)
     touched = sorted(t for t in times if t is not None)
-    return dict(id=f"cohesion-time-m21-{m21:.2f}", unit="s", m21=m21, trials=trials,
+    return dict(id=cohesion_id(m21), unit="s", m21=m21, trials=trials,
                 touched=len(touched), value=float(np.median(touched)) if touched else None,
                 low=touched[0] if touched else None, high=touched[-1] if touched else None,
                 quantity=f"time to contact of two cars, m21 = {m21:g}, flat sheet, {trials} noisy trials "
                          f"of {COHESION_DURATION:g} s",
-                command=f"rubbersheet predict --only cohesion-time-m21-{m21:.2f}")
+                command=f"rubbersheet predict --only {cohesion_id(m21)}")
 
 
 def _escapes(model: Model, gain: float) -> bool:
@@ -162,12 +168,11 @@ def incline_speed_drop(model: Model, interval: Optional[Interval] = None) -> dic
     drops = [100.0 * (1.0 - loaded_speed(HEAVY_SPEED, uphill, m.car("paper-heavy").motor_droop) / HEAVY_SPEED)
              for m in _models(model, interval)]
     value, lo, hi = _spread(drops)
-    name = f"incline-speed-drop-{INCLINE_DEG:g}deg"
-    return dict(id=name, unit="%", value=value, low=lo, high=hi,
+    return dict(id=INCLINE_ID, unit="%", value=value, low=lo, high=hi,
                 quantity=f"the heavy car's speed drop climbing a uniform {INCLINE_DEG:g} deg incline at its "
                          f"{HEAVY_SPEED:g} m/s setting, against the level (settles speed-drops-when-close and the "
                          "drive's calibration)",
-                command=f"rubbersheet predict --only {name}")
+                command=f"rubbersheet predict --only {INCLINE_ID}")
 
 
 def parked_imu_tilt(model: Model, interval: Optional[Interval] = None) -> dict:
@@ -208,18 +213,18 @@ def describe(row: dict) -> tuple:
 PREDICTIONS: dict[str, Callable] = {
     "heavy-precession-at-rc-D9.6": lambda m, i: heavy_precession_at_rc(m, "paper-D9.6", i),
     "heavy-precession-at-rc-D5.3": lambda m, i: heavy_precession_at_rc(m, "paper-D5.3", i),
-    **{f"cohesion-time-m21-{r:.2f}": (lambda r: lambda m, i: cohesion_time(m, r))(r) for r in COHESION_RATIOS},
+    **{cohesion_id(r): (lambda r: lambda m, i: cohesion_time(m, r))(r) for r in COHESION_RATIOS},
     "controller-escape-gain": escape_gain,
-    f"incline-speed-drop-{INCLINE_DEG:g}deg": incline_speed_drop,
+    INCLINE_ID: incline_speed_drop,
     "parked-imu-tilt": parked_imu_tilt,
 }
-NOISY = tuple(f"cohesion-time-m21-{r:.2f}" for r in COHESION_RATIOS)
+NOISY = tuple(cohesion_id(r) for r in COHESION_RATIOS)
 """The predictions from noisy ensembles (about half of the time of all)."""
 
 HEAVY_LEVER_ARM = "paper-heavy.com_offset"
 HEAVY_DRIVE = "paper-heavy.drive_compliance"
 VARIES = {"heavy-precession-at-rc-D9.6": HEAVY_LEVER_ARM, "heavy-precession-at-rc-D5.3": HEAVY_LEVER_ARM,
-          "controller-escape-gain": HEAVY_DRIVE, f"incline-speed-drop-{INCLINE_DEG:g}deg": HEAVY_DRIVE,
+          "controller-escape-gain": HEAVY_DRIVE, INCLINE_ID: HEAVY_DRIVE,
           "parked-imu-tilt": HEAVY_LEVER_ARM}
 """The calibrated parameter whose interval each prediction carries: the one
 it depends on most (a circular orbit's precession does not feel the drive,
@@ -230,12 +235,13 @@ noisy trials' spread."""
 
 
 def predict(model: Model, intervals=(), only=None,
-            progress: Optional[Callable[[float], None]] = None) -> list[dict]:
+            progress: Optional[Callable[[float], None]] = None, flags: str = "") -> list[dict]:
     """Every prediction (or those named in ``only``) with ``model``; each a
     dict with ``id``, ``quantity``, ``value``, ``low``, ``high``, ``unit``,
-    ``command`` and ``varies`` (the key of the calibrated parameter whose
-    interval gives low and high, :data:`VARIES`, where ``intervals`` holds it;
-    None otherwise)."""
+    ``command`` (ending in ``flags``, those that choose the model:
+    :attr:`rubbersheet.validation.calibration.Choice.flags`) and ``varies``
+    (the key of the calibrated parameter whose interval gives low and high,
+    :data:`VARIES`, where ``intervals`` holds it; None otherwise)."""
     by_key = {i.key: i for i in intervals}
     names = list(PREDICTIONS) if only is None else list(only)
     for name in names:
@@ -248,7 +254,8 @@ def predict(model: Model, intervals=(), only=None,
     rows = []
     for k, name in enumerate(names):
         interval = by_key.get(VARIES.get(name))
-        rows.append({**PREDICTIONS[name](model, interval), "varies": None if interval is None else interval.key})
+        row = PREDICTIONS[name](model, interval)
+        rows.append({**row, "command": row["command"] + flags, "varies": None if interval is None else interval.key})
         if progress is not None:
             progress((k + 1) / len(names))
     return rows
