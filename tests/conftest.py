@@ -15,7 +15,7 @@ would otherwise compile the same ones at once.
 import pytest
 from support.scenarios import two_cars
 
-DEFAULT_SET_ENGINES = ("dop853_membrane_lone", "dop853_membrane", "dop853_membrane_runs", "dopri_membrane_lone",
+DEFAULT_SET_ENGINES = ("observe_samples", "dop853_membrane_lone", "dop853_membrane", "dop853_membrane_runs", "dopri_membrane_lone",
                        "dopri_membrane", "dop853_grid", "schwarzschild_geodesic", "vehicle_geodesic")
 """The targets of ``rubbersheet compile`` the default set runs; the slow set
 runs them all (tests/engine/test_entry_points.py and test_lanes.py the other six)."""

@@ -28,7 +28,7 @@ def test_a_compiled_target_is_not_compiled_again():
 
 
 def test_an_unknown_target_is_named_with_the_allowed_ones():
-    with pytest.raises(ValueError, match=r"unknown target 'dop853'; allowed: dop853_membrane_lone, dop853_membrane, "):
+    with pytest.raises(ValueError, match=r"unknown target 'dop853'; allowed: observe_samples, dop853_membrane_lone, "):
         precompile.compile_engines(["dop853"])
 
 
@@ -41,7 +41,8 @@ def test_the_api_offers_it():
 def test_a_batch_compiles_in_the_chain_of_the_entry_points_it_calls():
     chains = precompile._chains(precompile._chosen(None))
     assert [[target.name for target in chain] for chain in chains] == [
-        ["dop853_membrane_lone", "dop853_membrane_runs", "dop853_membrane_batch"], ["dop853_membrane"],
+        ["observe_samples"], ["dop853_membrane_lone", "dop853_membrane_runs", "dop853_membrane_batch"],
+        ["dop853_membrane"],
         ["dopri_membrane_lone", "dopri_membrane_runs", "dopri_membrane_batch"], ["dopri_membrane"],
         ["dop853_grid", "dop853_grid_batch"], ["dopri_grid", "dopri_grid_batch"],
         ["schwarzschild_geodesic"], ["vehicle_geodesic"]]
@@ -103,3 +104,27 @@ def _has(environ, marker):
         return marker.encode() in environ.read_bytes()
     except OSError:  # gone, or not ours to read
         return False
+
+
+def test_the_observer_compiles_meanwhile_where_it_is_not_compiled(monkeypatch):
+    started = []
+
+    class Process:
+        def join(self):
+            started.append("joined")
+
+    monkeypatch.setattr(precompile, "compile_in_background", lambda names: started.append(tuple(names)) or Process())
+    monkeypatch.setattr(precompile, "available_cores", lambda: 2)
+    monkeypatch.setattr(builtin, "compiled_or_cached", lambda dispatcher: False)
+    process = precompile.observer_in_background()
+    assert started == [("observe_samples",)] and builtin._ELSEWHERE["observe_samples"] is process
+    # the observer's next call waits for that process, then runs here (loaded from numba's cache it filled)
+    precompile._observer_run()
+    assert started == [("observe_samples",), "joined"] and "observe_samples" not in builtin._ELSEWHERE
+    monkeypatch.setattr(precompile, "available_cores", lambda: 1)  # no second core: nothing to overlap
+    assert precompile.observer_in_background() is None
+
+
+def test_a_background_compile_refuses_an_unknown_target_before_it_starts():
+    with pytest.raises(ValueError, match="unknown target 'observer'"):
+        precompile.compile_in_background(["observer"])

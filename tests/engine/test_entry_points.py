@@ -17,8 +17,10 @@ import numpy as np
 import pytest
 
 from rubbersheet.engine import builtin
-from rubbersheet.engine.fields import grid_field, grid_slope, membrane_slope
+from rubbersheet.engine.fields import MembraneField, grid_field, grid_slope, membrane_slope
 from rubbersheet.engine.simulate import initial_state, simulate
+from rubbersheet.physics.membrane import Membrane
+from rubbersheet.physics.vehicle import Vehicle
 
 
 @pytest.fixture(scope="module")
@@ -185,3 +187,20 @@ def test_every_entry_point_is_tested():
     assert {f.__name__ for f in builtin.ONE_BY_ONE.values()} == {"dopri_membrane_runs", "dop853_membrane_runs"}
     assert {f.__name__ for f in builtin.LONE.values()} == {"dopri_membrane_lone", "dop853_membrane_lone"}
     assert builtin.ENTRY_POINTS["dopri5", membrane_slope] == (builtin.dopri_membrane, builtin.dopri_membrane_batch)
+
+
+def test_the_observer_alone_reports_what_a_runs_samples_do():
+    from rubbersheet.engine.simulate import observe_states
+    from rubbersheet.physics import speed as speed_laws
+
+    field = MembraneField(Membrane.preset("paper-D13.9"))
+    cars = [Vehicle.preset("paper-heavy"), Vehicle.preset("paper-light")]
+    laws = [speed_laws.constant(0.2), speed_laws.tilt_controller(0.15, 4.0, math.radians(15.0))]
+    run = simulate(field, cars, [initial_state(0.6, 0.0, math.pi / 2), initial_state(0.8, 2.0, 1.0)], 3.0,
+                   speeds=laws, sample_rate=4.0)
+    observed = observe_states(field, cars, run.states, run.times, laws)
+    np.testing.assert_array_equal(observed, run.observed)
+    lone = observe_states(field, cars[:1], run.states[:, 0], run.times)  # a lone car: its state rows alone
+    assert lone.shape == (run.times.size, 1, 3) and np.all(np.isfinite(lone))
+    with pytest.raises(ValueError, match=r"states has shape \(13, 2\): must be finite, \(S, 2, 3\)"):
+        observe_states(field, cars, run.states[:, :, 0], run.times)

@@ -66,25 +66,39 @@ def _vehicle_run(integrator: str, grid: bool = False, cars: int = 1, coupled: bo
                  lanes: Optional[bool] = None):
     """A 0.5 s run of the heavy car (``cars`` of them, 1 or 2, ``coupled`` or
     lone cars in a batch) on paper-D13.9 or on a small grid of a paraboloid,
-    sampled at 2 Hz (the observer compiles too); a membrane batch in
-    ``lanes`` or run by run (:func:`rubbersheet.engine.builtin.batch_for`)."""
+    without samples (the observer is a target of its own: :func:`_observer_run`);
+    a membrane batch in ``lanes`` or run by run
+    (:func:`rubbersheet.engine.builtin.batch_for`)."""
     from ..engine import builtin
-    from ..engine.fields import MembraneField, grid_field
     from ..engine.simulate import initial_state, simulate
 
     if lanes is not None:
         with builtin.lanes_chosen(lanes):
             return _vehicle_run(integrator, grid, cars, coupled)
-    sheet, car = _sheet_and_car()
-    if grid:
-        axis = np.linspace(-1.0, 1.0, 21)
-        gx, gy = np.meshgrid(axis, axis, indexing="ij")
-        field = grid_field(axis, axis, 0.05 * (gx ** 2 + gy ** 2))
-    else:
-        field = MembraneField(sheet)
+    field, car = _field(grid), _sheet_and_car()[1]
     starts = [initial_state(0.6, 0.0, math.pi / 2), initial_state(0.5, 1.0, 2.0)][:cars]
-    return simulate(field, [car] * len(starts), starts, 0.5, sample_rate=2.0, coupled=coupled,
+    return simulate(field, [car] * len(starts), starts, 0.5, sample_rate=0.0, coupled=coupled,
                     integrator=integrator)
+
+
+def _observer_run(grid: bool = False):
+    """The samples' observer of the membrane (or of a small grid: the target
+    ``dop853_grid`` compiles it) at two states
+    (:func:`rubbersheet.engine.simulate.observe_states`), nothing integrated."""
+    from ..engine.simulate import observe_states
+
+    return observe_states(_field(grid), [_sheet_and_car()[1]], [[0.6, 0.0, math.pi / 2], [0.5, 0.2, 2.0]])
+
+
+def _field(grid: bool):
+    """paper-D13.9's membrane, or a small grid of a paraboloid."""
+    from ..engine.fields import MembraneField, grid_field
+
+    if not grid:
+        return MembraneField(_sheet_and_car()[0])
+    axis = np.linspace(-1.0, 1.0, 21)
+    gx, gy = np.meshgrid(axis, axis, indexing="ij")
+    return grid_field(axis, axis, 0.05 * (gx ** 2 + gy ** 2))
 
 
 def _schwarzschild_geodesic():
@@ -123,8 +137,8 @@ def _cached(*names):
 
 
 TARGETS = (
-    Target("dop853_membrane_lone", _builtin("dop853_membrane_lone", "observe_samples"),
-           lambda: _vehicle_run("dop853")),
+    Target("observe_samples", _builtin("observe_samples"), _observer_run),
+    Target("dop853_membrane_lone", _builtin("dop853_membrane_lone"), lambda: _vehicle_run("dop853")),
     Target("dop853_membrane", _builtin("dop853_membrane"), lambda: _vehicle_run("dop853", cars=2)),
     Target("dop853_membrane_runs", _builtin("dop853_membrane_runs"),
            lambda: _vehicle_run("dop853", cars=2, coupled=False, lanes=False), calls="dop853_membrane_lone"),
@@ -136,7 +150,8 @@ TARGETS = (
            lambda: _vehicle_run("dopri5", cars=2, coupled=False, lanes=False), calls="dopri_membrane_lone"),
     Target("dopri_membrane_batch", _builtin("dopri_membrane_batch"),
            lambda: _vehicle_run("dopri5", cars=2, coupled=False, lanes=True), calls="dopri_membrane_lone"),
-    Target("dop853_grid", _builtin("dop853_grid"), lambda: _vehicle_run("dop853", grid=True)),
+    Target("dop853_grid", _builtin("dop853_grid"),  # and the observer of a grid
+           lambda: (_vehicle_run("dop853", grid=True), _observer_run(grid=True))),
     Target("dop853_grid_batch", _builtin("dop853_grid_batch"),
            lambda: _vehicle_run("dop853", grid=True, cars=2, coupled=False), calls="dop853_grid"),
     Target("dopri_grid", _builtin("dopri_grid"), lambda: _vehicle_run("dopri5", grid=True)),
@@ -268,6 +283,40 @@ def _compile_in_processes(chains, jobs, progress) -> list[Compiled]:
         pool.terminate()
         pool.join()
     return done
+
+
+def compile_in_background(names: Sequence[str]):
+    """Start compiling the targets ``names`` (in the order of
+    :data:`TARGETS`) in a fresh spawned process, and return it (``join()``
+    waits for it; it ignores Ctrl-C, which reaches this process, and ends
+    with it)."""
+    _chosen(names)  # unknown names refused here, not in the process
+    process = multiprocessing.get_context("spawn").Process(target=_compile_chain_ignoring_interrupts,
+                                                           args=(tuple(names),), daemon=True)
+    process.start()
+    return process
+
+
+def _compile_chain_ignoring_interrupts(names) -> None:
+    _ignore_interrupts()
+    _compile_chain(names)
+
+
+def observer_in_background():
+    """The first run with samples on a machine compiles two things one after
+    the other, its integrator and the samples' observer (about 40 s and 10 s of
+    a first ``rubbersheet demo`` on 2 cores). Where there is a second core and
+    neither numba's cache nor this process holds the observer, compile it in
+    another process meanwhile (:func:`compile_in_background`), registered with
+    :func:`rubbersheet.engine.builtin.compiling_elsewhere` so that the run
+    waits for it and loads it; returns that process, or None."""
+    from ..engine import builtin
+
+    if available_cores() < 2 or builtin.compiled_or_cached(builtin.observe_samples):
+        return None
+    process = compile_in_background(["observe_samples"])
+    builtin.compiling_elsewhere(builtin.observe_samples, process)
+    return process
 
 
 def _chosen(names) -> list[Target]:

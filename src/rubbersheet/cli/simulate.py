@@ -123,19 +123,39 @@ def _simulate(load, output: Path, stem: str, as_json: bool, extra=None, formats=
     that the run's preset contradicts (:func:`rubbersheet.validation.preset_notes`)."""
     from .figures import FigureError, FigureWorker
 
-    figures = FigureWorker.start()
+    figures, observer = FigureWorker.start(), None
     try:
         scenario = load()
+        observer = _observer_meanwhile(scenario)
         if figures is not None:
             figures.sheet(scenario.membrane, FIGURE_DPI)
-        return _run_and_write(scenario, figures, output, stem, as_json, extra, formats, notes)
+        summary = _run_and_write(scenario, figures, output, stem, as_json, extra, formats, notes)
     except FigureError as exc:
         err.print(f"[bold red]error:[/] the figure {escape(str(output / f'{stem}.png'))} was not written: "
                   f"{escape(str(exc))}", highlight=False, soft_wrap=True)
         raise typer.Exit(1) from None
+    except BaseException:
+        if observer is not None:
+            observer.terminate()
+        raise
     finally:
         if figures is not None:
             figures.stop()
+    if observer is not None:
+        observer.join()  # its work is in numba's cache already when the run used it
+    return summary
+
+
+def _observer_meanwhile(scenario):
+    """For a run with samples, the samples' observer compiled in another
+    process while this one compiles the integrator, where neither is compiled
+    yet (:func:`rubbersheet.api.precompile.observer_in_background`): the
+    process, or None."""
+    if scenario.sample_rate <= 0 or scenario.noisy:
+        return None
+    from ..api.precompile import observer_in_background
+
+    return observer_in_background()
 
 
 def _run_and_write(scenario, figures, output: Path, stem: str, as_json: bool, extra, formats, notes=None):

@@ -463,13 +463,31 @@ def quiet():
         _ANNOUNCE.pop()
 
 
+_ELSEWHERE = {}
+"""Entry points that another process is compiling into numba's cache: name -> that process."""
+
+
+def compiling_elsewhere(dispatcher, process) -> None:
+    """Say that ``process`` (anything with ``join()``; a process of
+    rubbersheet.api.precompile.compile_in_background) is compiling
+    ``dispatcher`` into numba's cache: :func:`call` waits for it before the
+    dispatcher's next call here, which then loads it instead of compiling it
+    a second time."""
+    _ELSEWHERE[compiled(dispatcher).__name__] = process
+
+
 def call(dispatcher, *args):
     """``dispatcher(*args)``, saying on stderr when it compiles, and how long it took.
 
     A compiled entry point found in numba's cache loads in milliseconds; one
     not there compiles (tens of seconds) and is stored for later processes.
+    One that another process compiles (:func:`compiling_elsewhere`) is
+    waited for first.
     """
     probe = compiled(dispatcher)
+    elsewhere = _ELSEWHERE.pop(probe.__name__, None)
+    if elsewhere is not None:
+        elsewhere.join()
     if probe.signatures or not _ANNOUNCE[-1]:
         return dispatcher(*args)
     if not compiled_or_cached(probe):

@@ -343,10 +343,7 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
     cohere = contact == "cohere" and coupled and n > 1
     system, batch, observe = engine_for(field, kernel, method, cohere, integrator, n if coupled else 1,
                                         1 if coupled else n)
-    track_apsides = n <= swarm.APSIDES_MAX or not coupled
-    bounds = np.array([field.bounds[0], field.bounds[1], 1.0 if track_apsides else 0.0])
-    groups = np.full(n if coupled else 1, -1, np.int64)
-    shared = (field.data, bounds, groups, 0, builtin_kind(kernel))
+    shared = _shared(field, n if coupled else 1, kernel, n <= swarm.APSIDES_MAX or not coupled)
     times = np.arange(n_samples) / sample_rate if sample_rate > 0 else np.zeros(0)
     terminal = _terminal(n, coupled, stop_on, cohere)
     if coupled:
@@ -357,6 +354,48 @@ def simulate(field, vehicles: Sequence[Vehicle], initial, duration: float, *, sp
     r = _batch_in_chunks(batch, initial, float(duration), shared, table, times, rtol, atol, terminal,
                          max_steps, progress)
     return _batch_run(r, times, n, table, shared, observe)
+
+
+def _shared(field, n_vehicles: int, kernel, track_apsides: bool) -> tuple:
+    """What every vehicle of a system shares in the entry points: the field's
+    data, its bounds (inner, outer radius, whether apsides are logged), the
+    vehicles' cohesion groups (none yet), their count and the speed law's kind."""
+    bounds = np.array([field.bounds[0], field.bounds[1], 1.0 if track_apsides else 0.0])
+    return (field.data, bounds, np.full(n_vehicles, -1, np.int64), 0, builtin_kind(kernel))
+
+
+def observe_states(field, vehicles: Sequence[Vehicle], states, times=None, speeds=None) -> np.ndarray:
+    """What a run's samples report at given states, without integrating:
+    each vehicle's height z (m), its speed (m/s, the motor's under its load)
+    and the tilt it senses (rad), shape (S, N, 3), all the vehicles on the
+    sheet together (as one coupled run's samples; a lone car's as its own).
+
+    ``states``: (S, N, 3) or, for one vehicle, (S, 3): x, y (m), heading psi
+    (rad, lab frame); ``times`` (S,) s (default 0; a speed law may read it);
+    ``speeds``: one SpeedLaw per vehicle (default constant 0.2 m/s).
+
+    >>> from rubbersheet.engine.fields import MembraneField
+    >>> from rubbersheet.physics.membrane import Membrane
+    >>> from rubbersheet.physics.vehicle import Vehicle
+    >>> out = observe_states(MembraneField(Membrane.preset("paper-D13.9")), [Vehicle.preset("paper-heavy")],
+    ...                      [[0.6, 0.0, 1.5708]])
+    >>> out.shape, round(math.degrees(out[0, 0, 2]), 1)
+    ((1, 1, 3), 5.4)
+    """
+    n = len(vehicles)
+    states = np.array(states, dtype=float)
+    states = states.reshape(states.shape[0], 1, 3) if states.ndim == 2 and n == 1 else states
+    if states.ndim != 3 or states.shape[1:] != (n, 3) or not np.all(np.isfinite(states)):
+        raise ValueError(f"states has shape {states.shape}: must be finite, (S, {n}, 3) for {n} vehicles")
+    times = np.zeros(states.shape[0]) if times is None else np.array(times, dtype=float).reshape(-1)
+    if times.shape != (states.shape[0],) or not np.all(np.isfinite(times)):
+        raise ValueError(f"times has shape {times.shape}: must be finite, one per state ({states.shape[0]})")
+    speeds = [constant(0.2)] * n if speeds is None else list(speeds)
+    kernel, params = common_speed_kernel(speeds)
+    table = pack_vehicles(vehicles, params)
+    _, _, observe = engine_for(field, kernel, "per-vehicle", False, "dop853", n, 1)
+    return _observe(times, states.reshape(states.shape[0], 3 * n), table, _shared(field, n, kernel, True),
+                    observe, n)
 
 
 def _checked_inputs(vehicles, initial, speeds, duration, rtol, atol, sample_rate, contact) -> tuple:
@@ -434,8 +473,11 @@ def _check_status(status, t=math.nan, y=None, first=0):
 
 
 def _observe(times, states, table, shared, observe, n_vehicles):
-    """z, speed, tilt at every sample of each system (states: (S, N*3))."""
+    """z, speed, tilt at every sample of each system (states: (S, N*3)); no
+    call of the observer without samples (which would compile it)."""
     out = np.full((states.shape[0], n_vehicles, 3), np.nan)
+    if out.size == 0:
+        return out
     observe(np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(states), shared,
             table.ravel().copy(), out)
     return out
