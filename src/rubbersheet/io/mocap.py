@@ -517,7 +517,8 @@ def _line_of_row(path, offset, first_line, row: int) -> int:
 def _check_frames(path, offset, first_line, frames, times, frame_rate):
     """Frame numbers strictly increasing integers; times t0 + (frame - f0) / rate
     to half a frame. Returns the integer frames."""
-    bad_frame = ~np.isfinite(frames) | (np.abs(frames - np.round(frames)) > 1e-6)
+    with np.errstate(invalid="ignore"):  # a damaged frame of inf: refused below, one line, no warning
+        bad_frame = ~np.isfinite(frames) | (np.abs(frames - np.round(frames)) > 1e-6)
     bad_time = ~np.isfinite(times)
     if bad_frame.any() or bad_time.any():
         k = int(np.argmax(bad_frame | bad_time))
@@ -555,11 +556,12 @@ def tilt_from_quaternion(q: np.ndarray, up: str) -> np.ndarray:
     quaternions (..., 4) ordered X, Y, Z, W; the body's up axis is the lab's
     (``up``) axis of the body frame, as Motive defines rigid bodies."""
     x, y, z, w = (q[..., k] for k in range(4))
-    norm = x * x + y * y + z * z + w * w
-    if up == "y":
-        cos = 1 - 2 * (x * x + z * z) / norm
-    else:
-        cos = 1 - 2 * (x * x + y * y) / norm
+    with np.errstate(over="ignore", invalid="ignore"):  # a damaged, huge quaternion: NaN, a missing tilt
+        norm = x * x + y * y + z * z + w * w
+        if up == "y":
+            cos = 1 - 2 * (x * x + z * z) / norm
+        else:
+            cos = 1 - 2 * (x * x + y * y) / norm
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
