@@ -128,3 +128,20 @@ def test_the_observer_compiles_meanwhile_where_it_is_not_compiled(monkeypatch):
 def test_a_background_compile_refuses_an_unknown_target_before_it_starts():
     with pytest.raises(ValueError, match="unknown target 'observer'"):
         precompile.compile_in_background(["observer"])
+
+
+def test_the_run_says_when_it_waits_for_the_other_process(monkeypatch, capsys):
+    class Compiling:
+        joined = False
+
+        def is_alive(self):
+            return not self.joined
+
+        def join(self):
+            self.joined = True
+
+    process = Compiling()
+    builtin.compiling_elsewhere(builtin.observe_samples, process)
+    precompile._observer_run()
+    assert process.joined
+    assert "rubbersheet: waiting for observe_samples, compiling in another process ..." in capsys.readouterr().err

@@ -316,6 +316,7 @@ def observer_in_background():
         return None
     process = compile_in_background(["observe_samples"])
     builtin.compiling_elsewhere(builtin.observe_samples, process)
+    builtin.announce("compiling the samples' observer (observe_samples) in another process, meanwhile")
     return process
 
 

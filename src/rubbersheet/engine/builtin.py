@@ -416,8 +416,8 @@ def hint_lanes(n_runs: int) -> None:
     if n_runs < LANES_HINT_FROM or _HINTED or not _ANNOUNCE[-1]:
         return
     _HINTED.append(n_runs)
-    print(f"rubbersheet: {n_runs:,} runs one by one; `rubbersheet compile` builds the lanes once "
-          "(1-2 minutes), which run such batches 1.7-3.7 times faster", file=sys.stderr, flush=True)
+    announce(f"{n_runs:,} runs one by one; `rubbersheet compile` builds the lanes once (1-2 minutes), which run "
+             "such batches 1.7-3.7 times faster")
 
 
 LONE = {dop853_membrane: dop853_membrane_lone, dopri_membrane: dopri_membrane_lone}
@@ -487,16 +487,24 @@ def call(dispatcher, *args):
     probe = compiled(dispatcher)
     elsewhere = _ELSEWHERE.pop(probe.__name__, None)
     if elsewhere is not None:
+        if getattr(elsewhere, "is_alive", lambda: False)():
+            announce(f"waiting for {probe.__name__}, compiling in another process ...")
         elsewhere.join()
     if probe.signatures or not _ANNOUNCE[-1]:
         return dispatcher(*args)
     if not compiled_or_cached(probe):
-        print(f"rubbersheet: compiling the engine ({dispatcher.__name__}), once per machine ...",
-              file=sys.stderr, flush=True)
+        announce(f"compiling the engine ({dispatcher.__name__}), once per machine ...")
     misses = sum(probe.stats.cache_misses.values())
     start = time.perf_counter()
     out = dispatcher(*args)
     if sum(probe.stats.cache_misses.values()) > misses:
-        print(f"rubbersheet: compiled {dispatcher.__name__} in {time.perf_counter() - start:.1f} s "
-              "(cached on disk for later runs)", file=sys.stderr, flush=True)
+        announce(f"compiled {dispatcher.__name__} in {time.perf_counter() - start:.1f} s (cached on disk for later "
+                 "runs)")
     return out
+
+
+def announce(message: str) -> None:
+    """One line on stderr about the engine's compiling, ``rubbersheet: MESSAGE``
+    (nothing within :func:`quiet`)."""
+    if _ANNOUNCE[-1]:
+        print(f"rubbersheet: {message}", file=sys.stderr, flush=True)
