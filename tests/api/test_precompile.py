@@ -110,6 +110,9 @@ def test_the_observer_compiles_meanwhile_where_it_is_not_compiled(monkeypatch):
     started = []
 
     class Process:
+        def is_alive(self):
+            return False
+
         def join(self):
             started.append("joined")
 

@@ -468,7 +468,7 @@ _ELSEWHERE = {}
 
 
 def compiling_elsewhere(dispatcher, process) -> None:
-    """Say that ``process`` (anything with ``join()``; a process of
+    """Say that ``process`` (with ``is_alive()`` and ``join()``: a process of
     rubbersheet.api.precompile.compile_in_background) is compiling
     ``dispatcher`` into numba's cache: :func:`call` waits for it before the
     dispatcher's next call here, which then loads it instead of compiling it
@@ -487,7 +487,7 @@ def call(dispatcher, *args):
     probe = compiled(dispatcher)
     elsewhere = _ELSEWHERE.pop(probe.__name__, None)
     if elsewhere is not None:
-        if getattr(elsewhere, "is_alive", lambda: False)():
+        if elsewhere.is_alive():
             announce(f"waiting for {probe.__name__}, compiling in another process ...")
         elsewhere.join()
     if probe.signatures or not _ANNOUNCE[-1]:
