@@ -43,12 +43,15 @@ def test_a_reading_floor_adds_in_quadrature_whatever_the_heading():
 
     sheet, floor = rs.Membrane.preset("paper-flat"), math.radians(13.0)
     start = np.array([0.6 / math.sqrt(2), 0.6 / math.sqrt(2), math.radians(135.0), 0.4, 0.0, math.pi / 2])
-    tilts = []
+    tilts, pitched = [], []
     for heading in (0.0, 1.0, 2.5):  # the controlled car turned on the spot: its tilt keeps its size
         state = start.copy()
         state[2] = heading
         bare, read = _drive(state, sheet, 4.0, 0.0)[2], _drive(state, sheet, 4.0, 0.0, floor)[2]
         assert read == pytest.approx(math.hypot(bare, floor), rel=1e-12)
         tilts.append(read)
+        pitched.append(_drive(state, sheet, 4.0, math.radians(11.0))[2])
     assert max(tilts) - min(tilts) < 1e-12
+    # unlike a fixed nose-up pitch, which adds along the heading (docs/validation.md: the car turned downhill)
+    assert max(pitched) - min(pitched) > math.radians(1.0)
     assert math.degrees(tilts[0]) == pytest.approx(14.9, abs=0.05)  # docs/validation.md: 14.9 deg at the start
