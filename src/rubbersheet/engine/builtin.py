@@ -10,12 +10,13 @@ array) and :func:`grid_rhs` (a tuple of arrays); each branches on the speed
 law by its *kind*, the index in :data:`rubbersheet.physics.speed.BUILTIN_LAWS`,
 passed as ``shared[4]``.
 
-The integrators' functions that take ``rhs`` are ``inline="always"``, so the
-one-run entry points below (one per integrator and field kind, in
-``ENTRY_POINTS``; :func:`observe_samples`) contain the whole integrator with
-direct calls of the right-hand side, compiled once (not inlined: a copy in
-every stage doubled the compile time), and numba caches
-them (``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
+The one-run entry points below (one per integrator and field kind, in
+``ENTRY_POINTS``; :func:`observe_samples`) pass them to the integrator as
+:class:`rubbersheet.engine.kernels.Ref` (``MEMBRANE_RHS`` ...), so they
+contain the integrator's step loop with direct calls of the right-hand side
+(compiled once and called: a copy in every stage doubled the compile time)
+and of its cold pieces (:mod:`.dopri`, ``_COLD``), and numba caches them
+(``cache=True``; kept fresh by :mod:`rubbersheet.physics.jitcache`).
 The grid's batch entry points are each an
 :class:`rubbersheet.engine.threads.Batch`: its compiled share
 (``*_share``, ``nogil=True``) over shares of the runs on threads; a
@@ -51,6 +52,7 @@ from numba.extending import overload
 from ..physics import greens, jitcache
 from ..physics.speed import BUILT_IN, READS_TILT, builtin_speed, constant_speed
 from . import dop853, dopri, lanes, threads
+from .kernels import Ref
 from .dynamics import (_speed_params, driven_speed, heading_rates, lane_system_events, lone_system_events,
                        rates_at_speed, sensed_tilt, system_events)
 from .fields import grid_height, grid_slope, lone_membrane_slope, membrane_height, membrane_slope
@@ -195,14 +197,19 @@ def observe_samples(times, states, shared, run, out):
             observe(times[k], states[k], shared, run, out[k])
 
 
-# The entry points, one per integrator, field kind and system/batch; each names
-# its right-hand side (numba caches a function only if no compiled function
-# reaches it as a value).
+# The right-hand sides and events as the entry points pass them to the
+# integrators (engine.kernels: numba caches a function that passes a Ref, not
+# one that passes the compiled function itself as a value).
+MEMBRANE_RHS, LONE_MEMBRANE_RHS, GRID_RHS = Ref(membrane_rhs), Ref(lone_membrane_rhs), Ref(grid_rhs)
+SYSTEM_EVENTS, LONE_SYSTEM_EVENTS = Ref(system_events), Ref(lone_system_events)
+
+
+# The entry points, one per integrator, field kind and system/batch.
 @nb.njit(cache=True, error_model="numpy")
 def dopri_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                    first_step):
     """:func:`rubbersheet.engine.dopri.integrate` of :func:`membrane_rhs` and the system's events."""
-    return dopri.integrate_inlined(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dopri.integrate_inlined(MEMBRANE_RHS, SYSTEM_EVENTS, y0, t0, t_end, shared, run, sample_times, rtol,
                            atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -210,7 +217,7 @@ def dopri_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, termina
 def dopri_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                first_step):
     """:func:`rubbersheet.engine.dopri.integrate` of :func:`grid_rhs` and the system's events."""
-    return dopri.integrate_inlined(grid_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dopri.integrate_inlined(GRID_RHS, SYSTEM_EVENTS, y0, t0, t_end, shared, run, sample_times, rtol,
                            atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -218,7 +225,7 @@ def dopri_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, m
 def dop853_membrane(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                     first_step):
     """:func:`rubbersheet.engine.dop853.integrate` of :func:`membrane_rhs` and the system's events."""
-    return dop853.integrate_inlined(membrane_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dop853.integrate_inlined(MEMBRANE_RHS, SYSTEM_EVENTS, y0, t0, t_end, shared, run, sample_times, rtol,
                             atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -228,7 +235,7 @@ def dopri_membrane_lone(y0, t0, t_end, shared, run, sample_times, rtol, atol, te
     """:func:`dopri_membrane` of one vehicle: its right-hand side and events
     alone (:func:`lone_membrane_rhs`, ``lone_system_events``), so it compiles
     none of the pair sums and contact search (some 8 s)."""
-    return dopri.integrate_inlined(lone_membrane_rhs, lone_system_events, y0, t0, t_end, shared, run,
+    return dopri.integrate_inlined(LONE_MEMBRANE_RHS, LONE_SYSTEM_EVENTS, y0, t0, t_end, shared, run,
                                    sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -236,7 +243,7 @@ def dopri_membrane_lone(y0, t0, t_end, shared, run, sample_times, rtol, atol, te
 def dop853_membrane_lone(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                          first_step):
     """:func:`dop853_membrane` of one vehicle (as :func:`dopri_membrane_lone`)."""
-    return dop853.integrate_inlined(lone_membrane_rhs, lone_system_events, y0, t0, t_end, shared, run,
+    return dop853.integrate_inlined(LONE_MEMBRANE_RHS, LONE_SYSTEM_EVENTS, y0, t0, t_end, shared, run,
                                     sample_times, rtol, atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -244,7 +251,7 @@ def dop853_membrane_lone(y0, t0, t_end, shared, run, sample_times, rtol, atol, t
 def dop853_grid(y0, t0, t_end, shared, run, sample_times, rtol, atol, terminal, max_steps, event_tol,
                 first_step):
     """:func:`rubbersheet.engine.dop853.integrate` of :func:`grid_rhs` and the system's events."""
-    return dop853.integrate_inlined(grid_rhs, system_events, y0, t0, t_end, shared, run, sample_times, rtol,
+    return dop853.integrate_inlined(GRID_RHS, SYSTEM_EVENTS, y0, t0, t_end, shared, run, sample_times, rtol,
                             atol, terminal, max_steps, event_tol, first_step)
 
 
@@ -260,15 +267,15 @@ def dopri_membrane_batch(y0s, t0, t_end, shared, runs, sample_times, rtol, atol,
 
 
 # the lanes' closures for the membrane's right-hand sides (engine.lanes), per method
-_START_LANE_853 = lanes.make_start_lane(lone_membrane_rhs, lone_system_events, 8.0)
+_START_LANE_853 = lanes.make_start_lane(LONE_MEMBRANE_RHS, LONE_SYSTEM_EVENTS, 8.0)
 _LANE_STEPS_853 = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events, lanes.trial_step_dop853,
                                         dop853.after_trial, dop853.N_STAGES, dop853.N_STAGES - 1)
-_ACCEPT_LANES_853 = lanes.make_accept_handed_over(lone_membrane_rhs, lone_system_events, dop853._accept_step,
+_ACCEPT_LANES_853 = lanes.make_accept_handed_over(LONE_MEMBRANE_RHS, LONE_SYSTEM_EVENTS, dop853._accept_step,
                                                   dop853.N_STAGES)
-_START_LANE_5 = lanes.make_start_lane(lone_membrane_rhs, lone_system_events, 5.0)
+_START_LANE_5 = lanes.make_start_lane(LONE_MEMBRANE_RHS, LONE_SYSTEM_EVENTS, 5.0)
 _LANE_STEPS_5 = lanes.make_lane_steps(membrane_lane_rhs, lane_system_events, lanes.trial_step_dopri5,
                                       dopri._after_trial, dopri.FSAL, dopri.FSAL)
-_ACCEPT_LANES_5 = lanes.make_accept_handed_over(lone_membrane_rhs, lone_system_events, dopri._accept_step,
+_ACCEPT_LANES_5 = lanes.make_accept_handed_over(LONE_MEMBRANE_RHS, LONE_SYSTEM_EVENTS, dopri._accept_step,
                                                 dopri.FSAL)
 
 

@@ -71,19 +71,24 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from . import threads
+from . import kernels, threads
 
 # error_model="numpy" everywhere: a float division by zero gives inf/NaN (then
 # handled as a non-finite state) instead of raising ZeroDivisionError.
-# No cache=True for functions taking rhs/events (dispatcher) arguments: numba
-# cannot cache a function that receives a compiled function as a value (the
-# dispatcher is a process-dependent address). Those functions are therefore
-# inline="always": a cached caller that names a module-level rhs (the built-in
-# kernels of engine.builtin) inlines the whole chain, the rhs becomes a global
-# call, and numba caches the caller on disk. Helpers with plain signatures are
-# cached (cache=True).
+# No cache=True for functions taking rhs/events arguments: their signature
+# holds the compiled function's type. A cached entry point passes them a
+# kernels.Ref (engine.builtin, spacetime.cached), which numba caches; a
+# compiled function passed as a plain value is an address in this process,
+# which it would not. The pieces run at every step (the stages, the error,
+# the accepted step's bookkeeping) are inline="always", so the step loop is one
+# function (called, the steps ran about a quarter slower); those run once a
+# run or only where an event fires (_COLD: start_run, _hinit, the root finder,
+# the event log) are compiled once and called, which takes a quarter off an
+# entry point's compile (docs/performance.md). Helpers with plain signatures
+# are cached (cache=True).
 _CACHE = False
 _INLINE = "always"
+_COLD = "never"
 
 STATUS = {
     0: "reached t_end",
@@ -182,10 +187,17 @@ def _interp(rc, theta, out):
         out[i] = rc[0, i] + theta * (rc[1, i] + th1 * (rc[2, i] + theta * (rc[3, i] + th1 * rc[4, i])))
 
 
+def _method(interp) -> str:
+    """The integrator module of an interpolant, as the tag of the cold
+    closures made around it (kernels.named): "dopri", "dop853"."""
+    return interp.py_func.__module__.rsplit(".", 1)[-1]
+
+
 def make_locate(interp):
     """Event root finder on the dense output ``interp(rc, theta, out)`` of a step (t, h)."""
 
-    @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+    @nb.njit(cache=_CACHE, error_model="numpy", inline=_COLD)
+    @kernels.named(_method(interp))
     def locate(events, j, s, t, h, a, b, fa, fb, rc, shared, run, ytmp, gtmp, tol):
         """First time in (a, b] where s * g_j >= 0, to within tol; fa < 0 <= fb.
 
@@ -271,7 +283,7 @@ def _as_vector_impl(v, n):
     return impl
 
 
-@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_COLD)
 def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1, order):
     """Initial step size (Hairer's HINIT) for a method of the given order; d = +-1 is the direction."""
     n = y.size
@@ -302,7 +314,7 @@ def _hinit(rhs, t, y, d, f0, hmax, atol, rtol, shared, run, y1, f1, order):
     return d * min(100.0 * h, h1, hmax)
 
 
-@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_COLD)
 def _insert_fired(fired_j, fired_s, fired_t, nf, j, s, tr, d, terminal):
     """Put event j (sign s, time tr) among the first nf fired events, sorted by
     (time, terminal last, index): an insertion sort, one event at a time."""
@@ -355,7 +367,8 @@ def _make_fire_events(dense, locate):
 def _make_log_fired(interp):
     """``log_fired`` of :func:`make_accept_step` for a dense output's interpolant."""
 
-    @nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+    @nb.njit(cache=_CACHE, error_model="numpy", inline=_COLD)
+    @kernels.named(_method(interp))
     def log_fired(nf, t, t_new, h, ynew, rc, fired_j, fired_s, fired_t, terminal, ev_index, ev_dir, ev_time,
                   ev_state, n_logged):
         """Log the nf fired events in order, up to the first terminal one:
@@ -440,9 +453,10 @@ def make_accept_step(dense, interp):
             nf, nfev, dense_done = fire_events(rhs, events, t, t_new, h, d, y, ynew, k, rc, shared, run, ytmp,
                                                g_old, g_new, gtmp, fired_j, fired_s, fired_t, terminal,
                                                event_tol)
-            stop, t_stop, n_logged, ev_index, ev_dir, ev_time, ev_state = log_fired(
-                nf, t, t_new, h, ynew, rc, fired_j, fired_s, fired_t, terminal, ev_index, ev_dir, ev_time,
-                ev_state, n_logged)
+            if nf > 0:  # (log_fired is called, not inlined: only where an event fired)
+                stop, t_stop, n_logged, ev_index, ev_dir, ev_time, ev_state = log_fired(
+                    nf, t, t_new, h, ynew, rc, fired_j, fired_s, fired_t, terminal, ev_index, ev_dir, ev_time,
+                    ev_state, n_logged)
         isamp, nd = fill_samples(rhs, t, t_new, t_stop, h, d, y, ynew, k, rc, shared, run, ytmp, sample_times,
                                  samples, isamp, dense_done)
         nfev += nd
@@ -483,7 +497,7 @@ def initial_samples(y, t0, d, sample_times, samples):
     return isamp
 
 
-@nb.njit(cache=_CACHE, error_model="numpy", inline=_INLINE)
+@nb.njit(cache=_CACHE, error_model="numpy", inline=_COLD)
 def start_run(rhs, events, t, y, d, hmax, given_step, atol_v, rtol_v, shared, run, k, ynew, g_old, order):
     """The start of a run: f(t, y) into k[0], the events into g_old and the
     first step (``given_step`` if > 0, else :func:`_hinit` for ``order``).

@@ -59,6 +59,7 @@ import math
 import numba as nb
 import numpy as np
 
+from . import kernels
 from .dop853 import A, B, C, E3, E5, N_STAGES, before_trial, next_step
 from .dopri import (A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74,
                     A75, A76, C2, C3, C4, C5, E1, E4, E6, E7, _as_vector, _batch_out, _batch_result, _hinit,
@@ -206,6 +207,7 @@ def make_start_lane(rhs, events, order):
     docs/performance.md)."""
 
     @nb.njit(cache=True, error_model="numpy")
+    @kernels.named(f"{kernels.short_name(rhs)}_order{order:g}")
     def start_lane(l, r, y0s, t0, t_end, hmax, d, first_step, max_steps, shared, runs, sample_times, atol_v, rtol_v,
                    samples, params, columns, y, y1, k, k1, ynew1, g_old, g_old1, floats, flags, ints, logs, empty_log):
         """Load run r into lane l and take its first point as dop853.integrate
@@ -399,6 +401,7 @@ def make_lane_steps(lane_rhs, lane_events, trial_step, after_trial, fsal, trial_
     trial passes: ``trial_evals < fsal``)."""
 
     @nb.njit(cache=True, error_model="numpy", _nrt=False)
+    @kernels.named(kernels.short_name(trial_step))
     def lane_steps(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, ytmp, k, y_flat, ynew_flat, ytmp_flat,
                    k_flat, h_flat, acc5, acc3, g_old, g_new, shared, params, columns, rhs_scratch, atol_v, rtol_v,
                    sample_times):
@@ -426,6 +429,7 @@ def make_accept_handed_over(rhs, events, accept_step, fsal):
     right-hand side and these events (a closure, compiled once and called)."""
 
     @nb.njit(cache=True, error_model="numpy")
+    @kernels.named(f"fsal{fsal}")
     def accept_handed_over(t_end, d, hmax, max_steps, floats, flags, ints, y, ynew, k, g_old, shared, runs, terminal,
                            event_tol, sample_times, samples, logs, y1, ynew1, k1, rc1, ytmp1, g_old1, g_new1, gtmp1,
                            fired_j, fired_s, fired_t):

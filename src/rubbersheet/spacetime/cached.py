@@ -1,7 +1,8 @@
 """Geodesics of the built-in metrics, compiled once per machine.
 
 As :mod:`rubbersheet.engine.builtin` does for the vehicles: numba caches a
-function on disk only if it names its right-hand side at module level, so
+function on disk that passes a right-hand side named at module level as a
+:class:`rubbersheet.engine.kernels.Ref`, so
 each built-in metric kernel (Schwarzschild, the axisymmetric vehicle metric
 in both of its forms) gets a module-level right-hand side, an integrator
 entry point and a monitor here, registered in
@@ -16,6 +17,7 @@ from __future__ import annotations
 import numba as nb
 
 from ..engine import builtin, dopri
+from ..engine.kernels import Ref
 from .axisymmetric import axisymmetric_kernel
 from .geodesic import CACHED, geodesic_christoffel, geodesic_monitor, geodesic_rates, spec_events
 from .schwarzschild import schwarzschild_kernel
@@ -26,10 +28,13 @@ def schwarzschild_rhs(s, y, shared, run, dydt):
     geodesic_rates(schwarzschild_kernel, s, y, shared, run, dydt)
 
 
+SCHWARZSCHILD_RHS, SPEC_EVENTS = Ref(schwarzschild_rhs), Ref(spec_events)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def schwarzschild_integrate(y0, s0, s1, shared, run, ts, rtol, atol, terminal, max_steps, event_tol,
                             first_step):
-    return dopri.integrate_inlined(schwarzschild_rhs, spec_events, y0, s0, s1, shared, run, ts, rtol, atol,
+    return dopri.integrate_inlined(SCHWARZSCHILD_RHS, SPEC_EVENTS, y0, s0, s1, shared, run, ts, rtol, atol,
                            terminal, max_steps, event_tol, first_step)
 
 
@@ -43,10 +48,13 @@ def axisymmetric_rhs(s, y, shared, run, dydt):
     geodesic_rates(axisymmetric_kernel, s, y, shared, run, dydt)
 
 
+AXISYMMETRIC_RHS = Ref(axisymmetric_rhs)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def axisymmetric_integrate(y0, s0, s1, shared, run, ts, rtol, atol, terminal, max_steps, event_tol,
                            first_step):
-    return dopri.integrate_inlined(axisymmetric_rhs, spec_events, y0, s0, s1, shared, run, ts, rtol, atol,
+    return dopri.integrate_inlined(AXISYMMETRIC_RHS, SPEC_EVENTS, y0, s0, s1, shared, run, ts, rtol, atol,
                            terminal, max_steps, event_tol, first_step)
 
 
