@@ -198,8 +198,9 @@ def observe_samples(times, states, shared, run, out):
 
 
 # The right-hand sides and events as the entry points pass them to the
-# integrators (engine.kernels: numba caches a function that passes a Ref, not
-# one that passes the compiled function itself as a value).
+# integrators (engine.kernels: numba caches a function that passes a Ref; one
+# that passes the compiled function itself as a value to a piece that is
+# called, not inlined, it does not).
 MEMBRANE_RHS, LONE_MEMBRANE_RHS, GRID_RHS = Ref(membrane_rhs), Ref(lone_membrane_rhs), Ref(grid_rhs)
 SYSTEM_EVENTS, LONE_SYSTEM_EVENTS = Ref(system_events), Ref(lone_system_events)
 

@@ -81,10 +81,10 @@ from . import kernels, threads
 # compiled function passed as a plain value is an address in this process,
 # which it would not. The pieces run at every step (the stages, the error,
 # the accepted step's bookkeeping) are inline="always", so the step loop is one
-# function (called, the steps ran about a quarter slower); those run once a
+# function (called, the runs took about a fifth longer); those run once a
 # run or only where an event fires (_COLD: start_run, _hinit, the root finder,
-# the event log) are compiled once and called, which takes a quarter off an
-# entry point's compile (docs/performance.md). Helpers with plain signatures
+# the event log) are compiled once and called, which takes about a sixth off
+# an entry point's compile (docs/performance.md). Helpers with plain signatures
 # are cached (cache=True).
 _CACHE = False
 _INLINE = "always"

@@ -2,8 +2,8 @@
 
 numba lowers a compiled function passed as a value (a ``types.Dispatcher``)
 to the address of its Python object in this process. A function that passes
-one to a call it does not inline therefore cannot be cached on disk ("uses
-dynamic globals"): that is why the integrators' functions that take the
+one to a call that LLVM keeps (does not inline) therefore cannot be cached on
+disk ("uses dynamic globals"): that is why the integrators' functions that take the
 right-hand side were all ``inline="always"``, and why numba copied, typed
 and lowered the whole integrator again inside every entry point
 (docs/performance.md, "Integrator pieces called, not inlined").
@@ -33,15 +33,19 @@ from numba.extending import models, register_model, typeof_impl
 __all__ = ["KernelType", "Ref", "named", "short_name"]
 
 
+def _qualified(dispatcher) -> str:
+    """module.qualname of a compiled function."""
+    return f"{dispatcher.py_func.__module__}.{dispatcher.py_func.__qualname__}"
+
+
 class KernelType(types.Dispatcher):
     """The numba type of a :class:`Ref`: a compiled function known when its
     caller compiles, with no value at run time."""
 
     def __init__(self, dispatcher):
         super().__init__(dispatcher)
-        function = dispatcher.py_func
         # the name mangles its callees' symbols: the function's, not its address in this process
-        self.name = f"kernel({function.__module__}.{function.__qualname__})"
+        self.name = f"kernel({_qualified(dispatcher)})"
 
 
 register_model(KernelType)(models.OpaqueModel)
@@ -56,7 +60,7 @@ class Ref:
     """A compiled function ``dispatcher`` to pass, by a function numba caches,
     to a compiled function it calls (not inlined) and that calls it in turn.
 
-    >>> import numba, numpy as np
+    >>> import numba
     >>> from rubbersheet.engine.kernels import Ref
     >>> double = Ref(numba.njit(lambda x: 2.0 * x))
     >>> apply = numba.njit(lambda f, x: f(x))
@@ -70,7 +74,7 @@ class Ref:
         self.dispatcher = dispatcher
 
     def __repr__(self) -> str:
-        return f"Ref({self.dispatcher.py_func.__module__}.{self.dispatcher.py_func.__qualname__})"
+        return f"Ref({_qualified(self.dispatcher)})"
 
 
 @typeof_impl.register(Ref)
